@@ -1,0 +1,56 @@
+# One entry point for developers, README, pre-commit and CI.
+#   make demo   set up (venv + build) and run the main job on the default scenario
+#   make test   set up (incl. the train extra) and run every lint and test
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PYTHON ?= python3
+export PYO3_PYTHON := $(abspath $(PY))
+export CARGO_TERM_COLOR := never
+
+.PHONY: setup setup-train build demo lint test test-rust test-python bench figures clean
+
+$(VENV)/.base: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "maturin>=1.9.4,<2" numpy "gymnasium>=1.4,<2" matplotlib tqdm pyyaml pytest hypothesis ruff mypy scipy
+	touch $@
+
+$(VENV)/.train: $(VENV)/.base
+	$(PY) -m pip install -q torch "stable-baselines3>=2.9" tensorboard
+	touch $@
+
+setup: $(VENV)/.base build
+setup-train: $(VENV)/.train build
+
+# Builds the extension in release mode and installs commaware (editable) into the venv.
+build: $(VENV)/.base
+	$(VENV)/bin/maturin develop --release -q
+
+demo: setup
+	$(PY) -m commaware.demo --out demo.png
+
+lint: $(VENV)/.base
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(PY) -m mypy.stubtest commaware._core --allowlist stubtest-allowlist.txt
+
+test-rust:
+	cargo test --workspace --exclude commaware-py
+
+test-python: setup-train
+	$(PY) -m pytest -q
+
+test: setup-train lint test-rust test-python
+
+bench: setup
+	cargo bench -p commaware-core
+	$(PY) -m benchmarks.run
+
+figures: setup
+	$(PY) -m paper.figures
+
+clean:
+	rm -rf target $(VENV)

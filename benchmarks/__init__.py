@@ -1,0 +1,1 @@
+"""Python benchmarks: the Rust core against the straightforward numpy implementation."""

@@ -1,0 +1,82 @@
+"""Runs every benchmark section and writes BENCHMARKS.md.
+
+Each module ``benchmarks/bench_*.py`` exposes ``run(quick: bool) -> str`` returning a
+markdown section (tables of timings and Rust/numpy ratios measured in the same run) and may
+write PNG plots next to BENCHMARKS.md under ``benchmarks/figures/``.
+
+Usage::
+
+    python -m benchmarks.run            # full run, writes BENCHMARKS.md
+    python -m benchmarks.run --quick    # fewer repetitions (smoke test)
+    python -m benchmarks.run --only prediction
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib
+import os
+import pkgutil
+import platform
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def machine() -> str:
+    """One line describing the machine and software the numbers come from."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numpy as np
+
+    import commaware
+
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout
+    except OSError:
+        rev = "?"
+    return (
+        f"{cpu}, {os.cpu_count()} logical cores, Python {platform.python_version()}, numpy {np.__version__}, "
+        f"commaware {commaware.__version__} (git {rev.strip() or '?'}), {datetime.date.today().isoformat()}"
+    )
+
+
+def sections() -> list[str]:
+    """Names of the benchmark modules, sorted."""
+    pkg = Path(__file__).parent
+    return sorted(m.name[len("bench_") :] for m in pkgutil.iter_modules([str(pkg)]) if m.name.startswith("bench_"))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
+    parser.add_argument("--only", action="append", default=None, help="run only this section (repeatable)")
+    parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
+    args = parser.parse_args()
+    names = args.only or sections()
+    parts = [
+        "# Benchmarks\n",
+        "Written by `python -m benchmarks.run` (`make bench` also runs the criterion benches). "
+        "Every ratio compares the Rust core with the straightforward numpy implementation "
+        "measured in the same run on the same machine; absolute times drift on a shared machine, "
+        "ratios much less.\n",
+        f"Machine: {machine()}\n",
+    ]
+    for name in names:
+        mod = importlib.import_module(f"benchmarks.bench_{name}")
+        print(f"== {name}", flush=True)
+        parts.append(mod.run(quick=args.quick))
+    Path(args.out).write_text("\n".join(parts))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

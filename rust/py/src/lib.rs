@@ -1,0 +1,19 @@
+//! `commaware._core`: the PyO3 extension module over commaware-core.
+//!
+//! Every binding is "extract, validate shapes, call one core function, convert": no
+//! numerics, randomness or reward logic lives here. One file per core module.
+
+mod convert;
+mod error;
+mod geometry;
+
+use pyo3::prelude::*;
+
+/// The extension module.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    error::register(m)?;
+    geometry::register(m)?;
+    Ok(())
+}
