@@ -35,9 +35,8 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    import numpy as np
-
     import commaware
+    import numpy as np
 
     try:
         rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout

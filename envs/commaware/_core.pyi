@@ -1,9 +1,13 @@
 """Type stubs of the extension module commaware._core (checked by mypy.stubtest)."""
 
+from typing import final
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
+
+# Every pyclass is @final: PyO3 classes cannot be subclassed from Python.
 
 # ---- errors ----
 class CommawareError(ValueError): ...
@@ -13,6 +17,7 @@ class OutsideWorkspaceError(CommawareError): ...
 class InvalidStateError(CommawareError): ...
 
 # ---- geometry ----
+@final
 class Workspace:
     def __new__(
         cls,
@@ -34,7 +39,9 @@ class Workspace:
     def grid_points(self) -> NDArray[np.float64]: ...
     def free_mask(self) -> NDArray[np.bool_]: ...
     def is_free(self, points: ArrayLike) -> NDArray[np.bool_]: ...
-    def __getnewargs__(self) -> tuple[tuple[float, float], tuple[float, float], float, list[tuple[float, float, float, float]]]: ...
+    def __getnewargs__(
+        self,
+    ) -> tuple[tuple[float, float], tuple[float, float], float, list[tuple[float, float, float, float]]]: ...
 
 # ---- channel ----
 

@@ -127,7 +127,7 @@ mod tests {
     fn incremental_factor_solves_the_system() {
         let a = spd(6);
         let c = Cholesky::from_fn(6, |i, j| a[i][j]).unwrap();
-        let b: Vec<f64> = (0..6).map(|i| i as f64 - 2.5).collect();
+        let b: Vec<f64> = (0..6).map(|i| f64::from(i) - 2.5).collect();
         let mut x = b.clone();
         c.solve_in_place(&mut x);
         for i in 0..6 {

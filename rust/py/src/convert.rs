@@ -4,6 +4,8 @@
 //! to float64) and checked for shape and finiteness; the error names the argument. Outputs
 //! are fresh numpy arrays that own their data.
 
+#![allow(dead_code)] // converters are shared by all binding files; not each is used yet
+
 use commaware_core::geometry::Point;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
@@ -62,12 +64,12 @@ pub fn point(name: &str, p: (f64, f64)) -> PyResult<Point> {
 }
 
 /// Moves a vector into a new 1-D numpy array.
-pub fn to_py1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+pub fn to_py1(py: Python<'_>, v: Vec<f64>) -> Bound<'_, PyArray1<f64>> {
     Array1::from_vec(v).into_pyarray(py)
 }
 
 /// Moves row-major data into a new `(rows, cols)` numpy array.
-pub fn to_py2<'py>(py: Python<'py>, v: Vec<f64>, rows: usize, cols: usize) -> Bound<'py, PyArray2<f64>> {
+pub fn to_py2(py: Python<'_>, v: Vec<f64>, rows: usize, cols: usize) -> Bound<'_, PyArray2<f64>> {
     Array2::from_shape_vec((rows, cols), v).expect("to_py2: data length must equal rows * cols").into_pyarray(py)
 }
 

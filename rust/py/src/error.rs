@@ -50,9 +50,6 @@ impl From<PyCoreError> for PyErr {
     }
 }
 
-/// Result of a binding method.
-pub type PyCoreResult<T> = Result<T, PyErr>;
-
 /// Converts a core result at the boundary.
 pub fn core<T>(r: commaware_core::Result<T>) -> PyResult<T> {
     r.map_err(|e| PyErr::from(PyCoreError(e)))

@@ -3,6 +3,9 @@
 //! Every binding is "extract, validate shapes, call one core function, convert": no
 //! numerics, randomness or reward logic lives here. One file per core module.
 
+// PyO3 extracts arguments by value and returns nested tuples for pickling.
+#![allow(clippy::needless_pass_by_value, clippy::type_complexity)]
+
 mod convert;
 mod error;
 mod geometry;
