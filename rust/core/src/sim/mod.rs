@@ -1,6 +1,657 @@
 //! The environment transition (Sec. III): [`Scenario`] (config + the paper's presets),
-//! `Sim::{reset, step}` and `BatchSim`.
+//! [`Sim::reset`], [`Sim::step`], the observation and the rewards; [`BatchSim`] steps many
+//! in parallel.
+//!
+//! # One step (ARCHITECTURE.md sec. 3)
+//!
+//! 1. The action becomes a control u in the disk ||u|| <= u_max ([`Sim::control`]); the robot
+//!    moves to q' = q + u (holonomic, Sec. III-A). If q' is not in the free space W_f (or is at
+//!    the base station) the robot stays at q (`Info::moved` is false).
+//! 2. Before measuring, the robot's belief gives the objectives of the decision at q': the
+//!    predicted mean and variance (Eq. 7, 10/11), the connection probability
+//!    Q((T - mean) / std) and J_tgt = Prob{connected} tr(Lambda^-1(q', x^(t+1|t))) (Eq. 19).
+//! 3. The robot measures the TRUE channel at q'. The truth is one value per truth cell (the
+//!    multipath term is drawn per cell), so the measurement is recorded at the centre of the
+//!    truth cell containing q'; re-measuring a cell would repeat the identical value, which
+//!    carries no information, so it is skipped (`Info::n_measurements` does not grow).
+//!    Otherwise `ChannelPredictor::add` (O(k^2 + kM)); every `refit_every` steps a refit.
+//! 4. The target moves, x(t+1) = A x(t) + zeta; the robot senses z = x + v,
+//!    v ~ N(0, Lambda(q', x(t+1))); the packet is received iff the true SNR at q' is >= T
+//!    (Eq. 14).
+//! 5. The base station's Kalman filter steps (Eq. 15) with lambda = received and the true
+//!    Lambda(q', x(t+1)) (the robot knows its sensing covariance). The robot keeps an exact
+//!    copy of this filter (it learns lambda from the acknowledgement), so x^(t+1|t) in the
+//!    observation and in the planners is the base station's.
+//! 6. Reward ([`Sim::step`]), info and the observation maps read from the predictor, O(M).
+//!
+//! The truth (channel map, target state) never enters the observation or the planners.
+//! Randomness: `rng::stream(seed, ...)` of the episode's seed: Field and Multipath (the
+//! simulated truth), Prior (which cells are known at t = 0), Episode (the robot start),
+//! Target (initial state and zeta), Sensing (v).
 
+mod batch;
 pub mod scenario;
 
-pub use scenario::{ActionType, GammaShape, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
+use rand::RngExt;
+use rand::rngs::ChaCha8Rng;
+
+pub use batch::{BatchSim, BatchStep};
+pub use scenario::{ActionType, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
+
+use crate::channel::{ChannelMap, MIN_BS_DISTANCE_M, simulate};
+use crate::error::{CoreError, Result};
+use crate::geometry::{Point, Workspace, dist};
+use crate::planning::{self, Objective, PlanContext, PlannerConfig};
+use crate::prediction::{ChannelPredictor, PredictorConfig, gaussian_q};
+use crate::rng::{Stream, stream};
+use crate::tracking::{Mat2, PacketDropKalman, SensingModel, TargetModel, sample_observation};
+
+/// Number of observation map channels: predicted SNR, std, connection probability, free
+/// space, measured cells.
+pub const N_MAPS: usize = 5;
+/// maps[0] = (Y^(q) - T) / SNR_SCALE_DB, clipped to +-SNR_CLIP.
+pub const SNR_SCALE_DB: f64 = 10.0;
+/// Bound of the normalised predicted SNR.
+pub const SNR_CLIP: f32 = 10.0;
+/// Upper bound of maps[1] = sigma(q) / sqrt(alpha).
+pub const STD_CLIP: f32 = 10.0;
+/// Bound of the normalised target position x^(t+1|t) (it may leave W).
+pub const TARGET_POS_CLIP: f32 = 3.0;
+/// Upper bound of the target standard deviations divided by the half extent of W.
+pub const TARGET_STD_CLIP: f32 = 3.0;
+/// Length of the target vector: x^(t+1|t) (2), std (2), correlation (1).
+pub const TARGET_LEN: usize = 5;
+
+/// An action in the environment's action space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    /// A point of `Box(-1, 1, (2,))` (any finite value; mapped radially into the unit disk).
+    Continuous([f64; 2]),
+    /// An index of `Discrete(1 + n_headings * n_speeds)`.
+    Discrete(i64),
+}
+
+/// The observation (see the module docs of the Python envs for the table).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// (N_MAPS, H, W) channel-first, row-major; row 0 at the lowest y.
+    pub maps: Vec<f32>,
+    /// Robot position normalised to [-1, 1] per axis.
+    pub robot: [f32; 2],
+    /// Target estimate (tracking tasks): x^(t+1|t) normalised, std / half extent, correlation.
+    pub target: Option<[f32; TARGET_LEN]>,
+}
+
+/// Diagnostics of one step (the same fields every step and at reset).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Info {
+    /// lambda(t+1): the packet reached the base station (true SNR at q >= T).
+    pub received: bool,
+    /// tr P_x(t+1|t+1) at the base station [m^2].
+    pub trace_p: f64,
+    /// tr E{I_x(t+1)} = p_connect tr(Lambda^-1(q', x^(t+1|t))) (Eq. 18-19) [m^-2]; 0 at reset.
+    pub expected_innovation: f64,
+    /// tr I_x(t+1) = lambda(t+1) tr(Lambda^-1(q', x(t+1))) [m^-2]; 0 at reset.
+    pub realized_innovation: f64,
+    /// Predicted connection probability at the robot's new position (before measuring it).
+    pub p_connect: f64,
+    /// ANMSE (Sec. II-C) over the free belief cells: sum sigma^2(q) / sum Y_dB(q)^2, with the
+    /// predictor's variance sigma^2 (Eq. 10/11) and the true SNR.
+    pub anmse: f64,
+    /// The same with the realised squared error: sum (Y^(q) - Y(q))^2 / sum Y(q)^2.
+    pub anmse_realized: f64,
+    /// Mean over the free belief cells of (Y^(q) - Y(q))^2 [dB^2].
+    pub prediction_mse: f64,
+    /// Channel measurements k (prior + own).
+    pub n_measurements: usize,
+    /// Whether the robot moved (false: infeasible target position, or the "stay" action).
+    pub moved: bool,
+}
+
+/// What [`Sim::step`] returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The next observation.
+    pub obs: Observation,
+    /// The reward (see [`Sim::step`]).
+    pub reward: f64,
+    /// Always false: the episodes have no terminal state.
+    pub terminated: bool,
+    /// Always false here: time limits are the wrapper's (or [`BatchSim`]'s).
+    pub truncated: bool,
+    /// Diagnostics.
+    pub info: Info,
+}
+
+/// Everything needed to draw the state (the truth included: rendering is for humans).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderState {
+    /// The truth grid.
+    pub truth_workspace: Workspace,
+    /// True SNR [dB] on the truth grid, row-major (ny, nx).
+    pub truth_snr_db: Vec<f64>,
+    /// Belief map shape (H, W).
+    pub map_shape: (usize, usize),
+    /// Predicted mean [dB], std [dB], connection probability on the belief grid.
+    pub mean_db: Vec<f64>,
+    /// Predicted standard deviation [dB].
+    pub std_db: Vec<f64>,
+    /// Connection probability.
+    pub p_connect: Vec<f64>,
+    /// Robot positions q(0..=t) [m].
+    pub trajectory: Vec<Point>,
+    /// Measurement positions (prior + own) [m].
+    pub measurements: Vec<Point>,
+    /// True target x(t) [m].
+    pub target: Point,
+    /// Base station's x^(t|t) [m] and P(t|t) [m^2].
+    pub target_estimate: Point,
+    /// P(t|t) [m^2].
+    pub target_cov: Mat2,
+    /// Step t.
+    pub t: usize,
+}
+
+/// The state of one episode (not `Clone`: the random generators are not).
+#[derive(Debug)]
+struct Episode {
+    truth: ChannelMap,
+    /// True SNR at the belief cell centres [dB].
+    truth_on_belief: Vec<f64>,
+    /// sum over free belief cells of Y^2 [dB^2].
+    truth_sq_sum: f64,
+    predictor: ChannelPredictor,
+    measured_truth: Vec<bool>,
+    measured_belief: Vec<bool>,
+    robot: Point,
+    trajectory: Vec<Point>,
+    target: Point,
+    kf: PacketDropKalman,
+    t: usize,
+    target_rng: ChaCha8Rng,
+    sensing_rng: ChaCha8Rng,
+    /// sigma^2_ave and the realised MSE over the free belief cells after the last step.
+    avg_var_db2: f64,
+    mse_db2: f64,
+}
+
+/// Belief-map statistics computed with the observation.
+struct MapStats {
+    avg_var_db2: f64,
+    mse_db2: f64,
+    anmse: f64,
+    anmse_realized: f64,
+}
+
+/// One environment: scenario, ground truth, the robot's belief, the target and the filter.
+#[derive(Debug)]
+pub struct Sim {
+    scenario: Scenario,
+    truth_ws: Workspace,
+    belief_ws: Workspace,
+    belief_points: Vec<Point>,
+    free_belief: Vec<bool>,
+    n_free_belief: usize,
+    free_truth_cells: Vec<usize>,
+    sensing: SensingModel,
+    target_model: TargetModel,
+    planner: PlannerConfig,
+    user_truth: Option<ChannelMap>,
+    ep: Option<Episode>,
+}
+
+/// P(N(mean, var) >= T); the step function when var = 0 (as the predictor's).
+fn probability_above(mean_db: f64, var_db2: f64, threshold_db: f64) -> f64 {
+    let sd = var_db2.sqrt();
+    if sd > 0.0 {
+        gaussian_q((threshold_db - mean_db) / sd)
+    } else if mean_db >= threshold_db {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+#[inline]
+fn clip(v: f64, lo: f32, hi: f32) -> f32 {
+    (v as f32).clamp(lo, hi)
+}
+
+impl Sim {
+    /// A simulator for `scenario` (validated here); call [`Sim::reset`] before stepping.
+    pub fn new(scenario: Scenario) -> Result<Self> {
+        let scenario = scenario.validated()?;
+        let truth_ws = scenario.truth_workspace()?;
+        let belief_ws = scenario.belief_workspace()?;
+        let belief_points = belief_ws.grid_points();
+        let free_belief = belief_ws.free_mask();
+        let n_free_belief = free_belief.iter().filter(|f| **f).count();
+        if n_free_belief == 0 {
+            return Err(CoreError::invalid("obstacles", "cover every belief-map cell"));
+        }
+        let free_truth_cells = truth_ws.free_mask().iter().enumerate().filter(|(_, f)| **f).map(|(i, _)| i).collect();
+        let (a, theta, _) = scenario.target_matrices();
+        let target_model = TargetModel::new(a, theta)?;
+        let planner = PlannerConfig {
+            u_max_m: scenario.u_max_m,
+            n_headings: scenario.planner_headings,
+            n_radii: scenario.planner_radii,
+            refine: scenario.planner_refine,
+        }
+        .validated()?;
+        let user_truth = match &scenario.truth {
+            Some(t) => Some(ChannelMap::from_snr_db(&truth_ws, scenario.base_station, t.snr_db.clone()).map_err(
+                |e| match e {
+                    CoreError::InvalidParameter { reason, .. } => CoreError::invalid("truth_snr_db", reason),
+                    e => e,
+                },
+            )?),
+            None => None,
+        };
+        Ok(Self {
+            sensing: scenario.sensing(),
+            scenario,
+            truth_ws,
+            belief_ws,
+            belief_points,
+            free_belief,
+            n_free_belief,
+            free_truth_cells,
+            target_model,
+            planner,
+            user_truth,
+            ep: None,
+        })
+    }
+
+    /// The (validated) scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The truth grid (the workspace W with its obstacles).
+    pub fn workspace(&self) -> &Workspace {
+        &self.truth_ws
+    }
+
+    /// Steps since the last reset (0 before any).
+    pub fn t(&self) -> usize {
+        self.ep.as_ref().map_or(0, |e| e.t)
+    }
+
+    /// The robot's channel predictor (its belief), if an episode has started.
+    pub fn predictor(&self) -> Option<&ChannelPredictor> {
+        self.ep.as_ref().map(|e| &e.predictor)
+    }
+
+    fn episode(&self) -> Result<&Episode> {
+        self.ep.as_ref().ok_or_else(|| CoreError::InvalidState("call reset before step".into()))
+    }
+
+    /// Starts an episode from `seed`: ground truth (simulated, or the user's map), prior
+    /// measurements, predictor fit, robot start, target and filter.
+    pub fn reset(&mut self, seed: u64) -> Result<(Observation, Info)> {
+        let s = &self.scenario;
+        let truth = match &self.user_truth {
+            Some(t) => t.clone(),
+            None => simulate(&self.truth_ws, s.base_station, &s.channel, seed)?,
+        };
+        let snr = truth.snr_db();
+        // Prior: n distinct free truth cells (partial Fisher-Yates).
+        let mut cells = self.free_truth_cells.clone();
+        let n_prior = s.n_prior()?;
+        let mut rng = stream(seed, Stream::Prior);
+        for i in 0..n_prior {
+            let j = rng.random_range(i..cells.len());
+            cells.swap(i, j);
+        }
+        let prior = &cells[..n_prior];
+        let points: Vec<Point> = prior.iter().map(|&c| self.truth_ws.cell_center(c)).collect();
+        let values: Vec<f64> = prior.iter().map(|&c| snr[c]).collect();
+        let mut predictor = ChannelPredictor::new(PredictorConfig {
+            base_station: s.base_station,
+            theta: (!s.estimate_theta).then(|| s.channel.theta()),
+            alpha_db2: (!s.estimate_alpha).then_some(s.channel.alpha_db2),
+            beta_m: (!s.estimate_beta).then_some(s.channel.beta_m),
+            noise_var_db2: s.predictor_noise_var_db2(),
+        })?;
+        predictor.set_belief_grid(self.belief_points.clone())?;
+        predictor.fit(&points, &values)?;
+        let mut measured_truth = vec![false; self.truth_ws.n_cells()];
+        let mut measured_belief = vec![false; self.belief_ws.n_cells()];
+        for (&c, p) in prior.iter().zip(&points) {
+            measured_truth[c] = true;
+            if let Some(b) = self.belief_ws.cell_of(*p) {
+                measured_belief[b] = true;
+            }
+        }
+        let robot = match s.robot_start {
+            Some(p) => p,
+            None => {
+                let c =
+                    self.free_truth_cells[stream(seed, Stream::Episode).random_range(0..self.free_truth_cells.len())];
+                self.truth_ws.cell_center(c)
+            }
+        };
+        let (a, theta, p0) = s.target_matrices();
+        let mut target_rng = stream(seed, Stream::Target);
+        let target = sample_observation(s.target_x0, p0, &mut target_rng)?;
+        let kf = PacketDropKalman::new(a, theta, s.target_x0, p0)?;
+        let truth_on_belief = truth.at_points("belief grid", &self.belief_points)?;
+        let truth_sq_sum =
+            truth_on_belief.iter().zip(&self.free_belief).filter(|(_, f)| **f).map(|(y, _)| y * y).sum::<f64>();
+        let received = snr[self.truth_cell(robot)] >= s.threshold_db;
+        let (mean, var) = predictor.predict(robot)?;
+        let p_connect = probability_above(mean, var, s.threshold_db);
+        self.ep = Some(Episode {
+            truth,
+            truth_on_belief,
+            truth_sq_sum,
+            predictor,
+            measured_truth,
+            measured_belief,
+            robot,
+            trajectory: vec![robot],
+            target,
+            kf,
+            t: 0,
+            target_rng,
+            sensing_rng: stream(seed, Stream::Sensing),
+            avg_var_db2: f64::NAN,
+            mse_db2: f64::NAN,
+        });
+        let (obs, stats) = self.observe_with_stats()?;
+        let ep = self.ep.as_mut().expect("set above");
+        (ep.avg_var_db2, ep.mse_db2) = (stats.avg_var_db2, stats.mse_db2);
+        let info = Info {
+            received,
+            trace_p: ep.kf.trace_p(),
+            expected_innovation: 0.0,
+            realized_innovation: 0.0,
+            p_connect,
+            anmse: stats.anmse,
+            anmse_realized: stats.anmse_realized,
+            prediction_mse: stats.mse_db2,
+            n_measurements: ep.predictor.n_measurements(),
+            moved: false,
+        };
+        Ok((obs, info))
+    }
+
+    fn truth_cell(&self, q: Point) -> usize {
+        self.truth_ws.cell_of(q).expect("the robot is always inside the workspace")
+    }
+
+    /// The control u [m] of `action`: continuous `a` -> `u_max a` if ||a|| <= 1, else
+    /// `u_max a / ||a||` (radial clipping of the square into the disk); discrete 0 -> stay,
+    /// `1 + h n_speeds + s` -> speed `u_max (s + 1) / n_speeds` at heading `2 pi h / n_headings`.
+    pub fn control(&self, action: Action) -> Result<[f64; 2]> {
+        let s = &self.scenario;
+        match (s.action_type, action) {
+            (ActionType::Continuous, Action::Continuous(a)) => {
+                if !(a[0].is_finite() && a[1].is_finite()) {
+                    return Err(CoreError::invalid("action", format!("must be finite, got {a:?}")));
+                }
+                let n = a[0].hypot(a[1]);
+                let k = if n > 1.0 { s.u_max_m / n } else { s.u_max_m };
+                Ok([k * a[0], k * a[1]])
+            }
+            (ActionType::Discrete, Action::Discrete(i)) => {
+                let n = s.n_discrete_actions();
+                if !(0..n as i64).contains(&i) {
+                    return Err(CoreError::invalid("action", format!("must be in 0..{n}, got {i}")));
+                }
+                Ok(discrete_control(s, i as usize))
+            }
+            (ActionType::Continuous, Action::Discrete(_)) => {
+                Err(CoreError::invalid("action", "must be a float array of shape (2,) (action_type=\"continuous\")"))
+            }
+            (ActionType::Discrete, Action::Continuous(_)) => {
+                Err(CoreError::invalid("action", "must be an integer (action_type=\"discrete\")"))
+            }
+        }
+    }
+
+    /// One step (see the module docs). Rewards, by task and `reward_mode`:
+    ///
+    /// | task | `expected` (default) | `realized` | `neg_trace_p` |
+    /// |---|---|---|---|
+    /// | channel learning | (sigma^2_ave,k - sigma^2_ave,k+1) / alpha^ | (MSE_k - MSE_k+1) / alpha^ | - |
+    /// | target tracking | J_tgt / tr_max (Eq. 19) | lambda tr(Lambda^-1) / tr_max | -tr P(t+1\|t+1) |
+    /// | comm-aware | the tracking term + gamma(t) sigma^2_k(q') / alpha^ (J_tot, Eq. 21) | | |
+    ///
+    /// sigma^2_ave over the free belief cells; MSE the realised squared error against the truth
+    /// there; alpha^ the predictor's alpha before the step; tr_max = (1 + 1/rho) / eps. The
+    /// J terms are the planner's normalised objectives at the chosen q' (`planning::Objective`).
+    pub fn step(&mut self, action: Action) -> Result<Step> {
+        let u = self.control(action)?;
+        let s = &self.scenario;
+        let ep = self.ep.as_ref().ok_or_else(|| CoreError::InvalidState("call reset before step".into()))?;
+        let q = ep.robot;
+        let cand = [q[0] + u[0], q[1] + u[1]];
+        let moved = (u[0] != 0.0 || u[1] != 0.0)
+            && self.truth_ws.is_free(cand)
+            && dist(cand, s.base_station) >= MIN_BS_DISTANCE_M;
+        let q_next = if moved { cand } else { q };
+        // The decision's objectives from the belief before measuring q'.
+        let (mean, var) = ep.predictor.predict(q_next)?;
+        let alpha_hat = ep.predictor.alpha_db2();
+        let p_connect = probability_above(mean, var, s.threshold_db);
+        let (x_pred, _) = ep.kf.predict();
+        let tr_max = planning::max_info_trace(&self.sensing);
+        let expected_innovation = p_connect * self.sensing.info_trace(q_next, x_pred);
+        let gamma = s.gamma_schedule()?.gamma(ep.t);
+        let (avg_before, mse_before) = (ep.avg_var_db2, ep.mse_db2);
+
+        let cell = self.truth_cell(q_next);
+        let ep = self.ep.as_mut().expect("checked above");
+        let y = ep.truth.snr_db()[cell];
+        if !ep.measured_truth[cell] {
+            let c = self.truth_ws.cell_center(cell);
+            ep.predictor.add(c, y)?;
+            ep.measured_truth[cell] = true;
+            if let Some(b) = self.belief_ws.cell_of(c) {
+                ep.measured_belief[b] = true;
+            }
+        }
+        if s.refit_every > 0 && (ep.t + 1) % s.refit_every == 0 {
+            ep.predictor.refit()?;
+        }
+        ep.target = self.target_model.step(ep.target, &mut ep.target_rng);
+        let lambda = self.sensing.noise_cov(q_next, ep.target);
+        let z = sample_observation(ep.target, lambda, &mut ep.sensing_rng)?;
+        let received = y >= s.threshold_db;
+        ep.kf.step(z, lambda, received)?;
+        let realized_innovation = if received { self.sensing.info_trace(q_next, ep.target) } else { 0.0 };
+        ep.robot = q_next;
+        ep.trajectory.push(q_next);
+        ep.t += 1;
+        let trace_p = ep.kf.trace_p();
+        let n_measurements = ep.predictor.n_measurements();
+
+        let (obs, stats) = self.observe_with_stats()?;
+        let ep = self.ep.as_mut().expect("checked above");
+        (ep.avg_var_db2, ep.mse_db2) = (stats.avg_var_db2, stats.mse_db2);
+        let tracking = match s.reward_mode {
+            RewardMode::Expected => expected_innovation / tr_max,
+            RewardMode::Realized => realized_innovation / tr_max,
+            RewardMode::NegTraceP => -trace_p,
+        };
+        let reward = match s.task {
+            Task::ChannelLearning => match s.reward_mode {
+                RewardMode::Realized => (mse_before - stats.mse_db2) / alpha_hat,
+                _ => (avg_before - stats.avg_var_db2) / alpha_hat,
+            },
+            Task::TargetTracking => tracking,
+            Task::CommAware => tracking + gamma * var / alpha_hat,
+        };
+        let info = Info {
+            received,
+            trace_p,
+            expected_innovation,
+            realized_innovation,
+            p_connect,
+            anmse: stats.anmse,
+            anmse_realized: stats.anmse_realized,
+            prediction_mse: stats.mse_db2,
+            n_measurements,
+            moved,
+        };
+        Ok(Step { obs, reward, terminated: false, truncated: false, info })
+    }
+
+    /// The current observation, O(M).
+    pub fn observe(&self) -> Result<Observation> {
+        Ok(self.observe_with_stats()?.0)
+    }
+
+    fn observe_with_stats(&self) -> Result<(Observation, MapStats)> {
+        let ep = self.episode()?;
+        let s = &self.scenario;
+        let mean = ep.predictor.belief_mean();
+        let var = ep.predictor.belief_var();
+        let m = self.belief_points.len();
+        let mut maps = vec![0f32; N_MAPS * m];
+        let inv_sd = 1.0 / s.channel.alpha_db2.sqrt();
+        let (mut sum_var, mut sum_err2) = (0.0, 0.0);
+        for i in 0..m {
+            let (mu, v) = (mean[i], var[i]);
+            maps[i] = clip((mu - s.threshold_db) / SNR_SCALE_DB, -SNR_CLIP, SNR_CLIP);
+            maps[m + i] = clip(v.sqrt() * inv_sd, 0.0, STD_CLIP);
+            maps[2 * m + i] = clip(probability_above(mu, v, s.threshold_db), 0.0, 1.0);
+            maps[3 * m + i] = f32::from(u8::from(self.free_belief[i]));
+            maps[4 * m + i] = f32::from(u8::from(ep.measured_belief[i]));
+            if self.free_belief[i] {
+                let e = mu - ep.truth_on_belief[i];
+                sum_var += v;
+                sum_err2 += e * e;
+            }
+        }
+        let n = self.n_free_belief as f64;
+        let stats = MapStats {
+            avg_var_db2: sum_var / n,
+            mse_db2: sum_err2 / n,
+            anmse: sum_var / ep.truth_sq_sum,
+            anmse_realized: sum_err2 / ep.truth_sq_sum,
+        };
+        let (x0, x1) = self.truth_ws.x_bounds();
+        let (y0, y1) = self.truth_ws.y_bounds();
+        let norm = |p: Point| [2.0 * (p[0] - x0) / (x1 - x0) - 1.0, 2.0 * (p[1] - y0) / (y1 - y0) - 1.0];
+        let r = norm(ep.robot);
+        let robot = [clip(r[0], -1.0, 1.0), clip(r[1], -1.0, 1.0)];
+        let target = s.task.has_target().then(|| {
+            let (x, p) = ep.kf.predict();
+            let t = norm(x);
+            let (sx, sy) = (p[0][0].sqrt(), p[1][1].sqrt());
+            let corr = if sx > 0.0 && sy > 0.0 { p[0][1] / (sx * sy) } else { 0.0 };
+            [
+                clip(t[0], -TARGET_POS_CLIP, TARGET_POS_CLIP),
+                clip(t[1], -TARGET_POS_CLIP, TARGET_POS_CLIP),
+                clip(sx / (0.5 * (x1 - x0)), 0.0, TARGET_STD_CLIP),
+                clip(sy / (0.5 * (y1 - y0)), 0.0, TARGET_STD_CLIP),
+                clip(corr, -1.0, 1.0),
+            ]
+        });
+        Ok((Observation { maps, robot, target }, stats))
+    }
+
+    /// (name, shape, low, high) of each observation entry, in the order of the Dict.
+    pub fn observation_bounds(&self) -> Vec<(&'static str, Vec<usize>, Vec<f32>, Vec<f32>)> {
+        let (h, w) = self.scenario.map_shape;
+        let per = |v: [f32; N_MAPS]| v.iter().flat_map(|x| std::iter::repeat_n(*x, h * w)).collect::<Vec<f32>>();
+        let mut out = vec![
+            (
+                "maps",
+                vec![N_MAPS, h, w],
+                per([-SNR_CLIP, 0.0, 0.0, 0.0, 0.0]),
+                per([SNR_CLIP, STD_CLIP, 1.0, 1.0, 1.0]),
+            ),
+            ("robot", vec![2], vec![-1.0; 2], vec![1.0; 2]),
+        ];
+        if self.scenario.task.has_target() {
+            out.push((
+                "target",
+                vec![TARGET_LEN],
+                vec![-TARGET_POS_CLIP, -TARGET_POS_CLIP, 0.0, 0.0, -1.0],
+                vec![TARGET_POS_CLIP, TARGET_POS_CLIP, TARGET_STD_CLIP, TARGET_STD_CLIP, 1.0],
+            ));
+        }
+        out
+    }
+
+    /// The greedy planner's decision for the current state, from the robot's belief only (its
+    /// predictor and the filter's x^(t+1|t), never the truth), as an action: continuous
+    /// u / u_max (clamped to [-1, 1]), discrete the nearest action (ties: the lower index).
+    /// `objective` is a `planning::Objective` name; `"tot"` uses `gamma`, or the scenario's
+    /// gamma(t) when `None`.
+    pub fn planner_action(&self, objective: &str, gamma: Option<f64>) -> Result<Action> {
+        let ep = self.episode()?;
+        let s = &self.scenario;
+        let gamma = match (objective, gamma) {
+            ("tot", None) => Some(s.gamma_schedule()?.gamma(ep.t)),
+            (_, g) => g,
+        };
+        let objective = Objective::from_name(objective, gamma)?;
+        let ctx = PlanContext {
+            workspace: &self.truth_ws,
+            predictor: &ep.predictor,
+            robot: ep.robot,
+            target_pred: Some(ep.kf.predict().0),
+            sensing: &self.sensing,
+            threshold_db: s.threshold_db,
+        };
+        let u = planning::plan(&ctx, objective, &self.planner)?.u;
+        Ok(match s.action_type {
+            ActionType::Continuous => {
+                Action::Continuous([(u[0] / s.u_max_m).clamp(-1.0, 1.0), (u[1] / s.u_max_m).clamp(-1.0, 1.0)])
+            }
+            ActionType::Discrete => {
+                let mut best = (0, f64::INFINITY);
+                for i in 0..s.n_discrete_actions() {
+                    let c = discrete_control(s, i);
+                    let d = (c[0] - u[0]).hypot(c[1] - u[1]);
+                    if d < best.1 {
+                        best = (i, d);
+                    }
+                }
+                Action::Discrete(best.0 as i64)
+            }
+        })
+    }
+
+    /// The state for rendering.
+    pub fn render_state(&self) -> Result<RenderState> {
+        let ep = self.episode()?;
+        let s = &self.scenario;
+        let mean = ep.predictor.belief_mean();
+        let var = ep.predictor.belief_var();
+        let p_connect = mean.iter().zip(&var).map(|(m, v)| probability_above(*m, *v, s.threshold_db)).collect();
+        Ok(RenderState {
+            truth_workspace: self.truth_ws.clone(),
+            truth_snr_db: ep.truth.snr_db().to_vec(),
+            map_shape: s.map_shape,
+            std_db: var.iter().map(|v| v.sqrt()).collect(),
+            mean_db: mean,
+            p_connect,
+            trajectory: ep.trajectory.clone(),
+            measurements: ep.predictor.measurements().0.to_vec(),
+            target: ep.target,
+            target_estimate: ep.kf.x(),
+            target_cov: ep.kf.p(),
+            t: ep.t,
+        })
+    }
+}
+
+fn discrete_control(s: &Scenario, i: usize) -> [f64; 2] {
+    if i == 0 {
+        return [0.0, 0.0];
+    }
+    let (h, k) = ((i - 1) / s.n_speeds, (i - 1) % s.n_speeds);
+    let speed = s.u_max_m * (k + 1) as f64 / s.n_speeds as f64;
+    let angle = std::f64::consts::TAU * h as f64 / s.n_headings as f64;
+    [speed * angle.cos(), speed * angle.sin()]
+}
+
+#[cfg(test)]
+mod tests;

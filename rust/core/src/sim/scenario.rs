@@ -26,15 +26,21 @@
 //! - A = I and Theta = 0.04 I m^2 (a slow random walk: 0.2 m per step, about 3 m in 200 steps),
 //!   P0 = I m^2, the target's initial state drawn from N(x0, P0) (the base station's prior is
 //!   honest). The robot starts in a random free cell unless `robot_start` is given.
-//! - The predictor knows beta and estimates theta and alpha (GLS, Eq. 4, updated incrementally);
-//!   its nugget is the multipath variance sigma_omega^2 of the fading (Eq. 8-9: omega is the
-//!   uncorrelated part of the measurement), 0 without fading.
+//! - The predictor estimates theta (GLS, Eq. 4, updated incrementally; the variance is Eq. 10)
+//!   and knows alpha and beta (Fig. 2: errors in the shadowing parameters matter much less than
+//!   in theta). Its nugget is the multipath variance sigma_omega^2 of the fading (omega is the
+//!   uncorrelated part of each measurement, Eq. 8-9), 0 without fading. For Rician K = 5,
+//!   sigma_omega^2 = 8.47 dB^2, more than alpha: estimating alpha as well
+//!   (`estimate_alpha=True`) then often has no positive solution from the ~100 prior
+//!   measurements, and `reset` reports it (ValueError naming `noise_var`).
 
 use std::fmt;
 
 use crate::channel::{ChannelParams, Fading, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result, check_finite, check_non_negative, check_positive};
 use crate::geometry::{Point, Workspace, dist};
+use crate::planning::GammaSchedule;
+use crate::tracking::{Mat2, SensingModel};
 
 /// Which environment the scenario drives: decides the reward and the observation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -300,41 +306,6 @@ pub struct TruthMap {
     pub snr_db: Vec<f64>,
 }
 
-/// How gamma(t) of J_tot = J_tgt + gamma(t) J_chnl varies with the step t (Sec. III-C).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GammaShape {
-    /// gamma(t) = gamma.
-    Constant,
-    /// gamma(t) = gamma max(0, 1 - t / gamma_steps): learn first, then track.
-    Linear,
-    /// gamma(t) = gamma exp(-t / gamma_steps).
-    Exponential,
-}
-
-impl GammaShape {
-    /// Every shape, in a fixed order.
-    pub const ALL: [Self; 3] = [Self::Constant, Self::Linear, Self::Exponential];
-
-    /// `constant`, `linear` or `exponential`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Constant => "constant",
-            Self::Linear => "linear",
-            Self::Exponential => "exponential",
-        }
-    }
-
-    /// Parses [`GammaShape::name`].
-    pub fn from_name(name: &str) -> Result<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == name).ok_or_else(|| {
-            CoreError::invalid(
-                "gamma_schedule",
-                format!("unknown schedule {name:?}, expected one of {:?}", names(&Self::ALL, Self::name)),
-            )
-        })
-    }
-}
-
 /// Every parameter of an environment. Fields are public plain data; build one with
 /// [`Scenario::preset`] + [`Scenario::with_overrides`] and use it only after [`Scenario::validated`].
 #[derive(Debug, Clone, PartialEq)]
@@ -397,12 +368,17 @@ pub struct Scenario {
     pub target_p0: [f64; 4],
     /// Reward mode.
     pub reward_mode: RewardMode,
-    /// gamma of J_tot (the value at t = 0).
+    /// gamma(0) of J_tot = J_tgt + gamma(t) J_chnl (normalised terms, see `planning::Objective`).
     pub gamma: f64,
-    /// Shape of gamma(t).
-    pub gamma_schedule: GammaShape,
-    /// Time constant of the linear / exponential schedules [steps].
-    pub gamma_steps: f64,
+    /// Kind of gamma(t): `constant`, `exponential` (gamma gamma_decay^t) or `step` (gamma until
+    /// step `gamma_switch`, then `gamma_final`).
+    pub gamma_schedule: String,
+    /// Factor per step of the exponential schedule, in (0, 1].
+    pub gamma_decay: f64,
+    /// gamma after the switch of the step schedule.
+    pub gamma_final: f64,
+    /// First step with `gamma_final` (step schedule).
+    pub gamma_switch: usize,
     /// Robot start [m]; `None` = a random free truth cell per episode.
     pub robot_start: Option<Point>,
     /// User-supplied ground truth; `None` = simulate `channel` per episode.
@@ -411,8 +387,8 @@ pub struct Scenario {
     pub planner_headings: usize,
     /// Greedy planner: radii of the candidate controls (u_max / n, ..., u_max).
     pub planner_radii: usize,
-    /// Greedy planner: local refinement iterations around the best candidate.
-    pub planner_refine: usize,
+    /// Greedy planner: refine the best candidate continuously (compass search).
+    pub planner_refine: bool,
 }
 
 /// Names of the presets, in a fixed order.
@@ -420,7 +396,7 @@ pub const PRESETS: [&str; 3] = ["paper_fig2", "paper_learning", "paper_tracking"
 
 impl Scenario {
     /// Every override key, in the order of [`Scenario::to_values`].
-    pub const KEYS: [&'static str; 43] = [
+    pub const KEYS: [&'static str; 45] = [
         "task",
         "x",
         "y",
@@ -458,7 +434,9 @@ impl Scenario {
         "reward_mode",
         "gamma",
         "gamma_schedule",
-        "gamma_steps",
+        "gamma_decay",
+        "gamma_final",
+        "gamma_switch",
         "robot_start",
         "truth_snr_db",
         "planner_headings",
@@ -493,7 +471,7 @@ impl Scenario {
             refit_every: 0,
             noise_var_db2: None,
             estimate_theta: true,
-            estimate_alpha: true,
+            estimate_alpha: false,
             estimate_beta: false,
             eta: 0.05,
             eps: 0.01,
@@ -505,17 +483,20 @@ impl Scenario {
             target_p0: [1.0, 0.0, 0.0, 1.0],
             reward_mode: RewardMode::Expected,
             gamma: 1.0,
-            gamma_schedule: GammaShape::Linear,
-            gamma_steps: 100.0,
+            gamma_schedule: "exponential".into(),
+            gamma_decay: 0.98,
+            gamma_final: 0.0,
+            gamma_switch: 100,
             robot_start: None,
             truth: None,
             planner_headings: 16,
             planner_radii: 4,
-            planner_refine: 2,
+            planner_refine: true,
         }
     }
 
-    /// A preset by name (see the module docs); the task is `channel_learning` until overridden.
+    /// A preset by name (see the module docs). Its task is `target_tracking` for `paper_tracking`,
+    /// `channel_learning` otherwise; the environment classes set their own.
     pub fn preset(name: &str) -> Result<Self> {
         let mut s = Self::paper_learning();
         match name {
@@ -531,6 +512,7 @@ impl Scenario {
                 s.target_x0 = [0.0, 0.0];
             }
             "paper_tracking" => {
+                s.task = Task::TargetTracking;
                 s.channel.alpha_db2 = 2.0;
             }
             _ => {
@@ -568,8 +550,8 @@ impl Scenario {
             "fading" => {
                 self.channel.fading = match v.string(key)? {
                     "none" => Fading::None,
-                    "rician" => Fading::Rician { k: 5.0 },
-                    "nakagami" => Fading::Nakagami { m: 1.0 },
+                    "rician" => Fading::Rician { k: Fading::DEFAULT_RICIAN_K },
+                    "nakagami" => Fading::Nakagami { m: Fading::DEFAULT_NAKAGAMI_M },
                     other => {
                         return Err(CoreError::invalid(
                             key,
@@ -608,8 +590,10 @@ impl Scenario {
             "target_p0" => self.target_p0 = v.fixed::<4>(key)?,
             "reward_mode" => self.reward_mode = RewardMode::from_name(v.string(key)?)?,
             "gamma" => self.gamma = v.float(key)?,
-            "gamma_schedule" => self.gamma_schedule = GammaShape::from_name(v.string(key)?)?,
-            "gamma_steps" => self.gamma_steps = v.float(key)?,
+            "gamma_schedule" => self.gamma_schedule = v.string(key)?.to_owned(),
+            "gamma_decay" => self.gamma_decay = v.float(key)?,
+            "gamma_final" => self.gamma_final = v.float(key)?,
+            "gamma_switch" => self.gamma_switch = v.count(key)?,
             "robot_start" => self.robot_start = v.opt_point(key)?,
             "truth_snr_db" => {
                 self.truth = match v {
@@ -628,7 +612,7 @@ impl Scenario {
             }
             "planner_headings" => self.planner_headings = v.count(key)?,
             "planner_radii" => self.planner_radii = v.count(key)?,
-            "planner_refine" => self.planner_refine = v.count(key)?,
+            "planner_refine" => self.planner_refine = v.boolean(key)?,
             _ => {
                 return Err(CoreError::invalid(
                     key,
@@ -686,8 +670,10 @@ impl Scenario {
             ("target_p0", float_list(&self.target_p0)),
             ("reward_mode", Value::Str(self.reward_mode.name().into())),
             ("gamma", Value::Float(self.gamma)),
-            ("gamma_schedule", Value::Str(self.gamma_schedule.name().into())),
-            ("gamma_steps", Value::Float(self.gamma_steps)),
+            ("gamma_schedule", Value::Str(self.gamma_schedule.clone())),
+            ("gamma_decay", Value::Float(self.gamma_decay)),
+            ("gamma_final", Value::Float(self.gamma_final)),
+            ("gamma_switch", Value::Int(self.gamma_switch as i64)),
             ("robot_start", self.robot_start.map_or(Value::None, |p| float_list(&p))),
             (
                 "truth_snr_db",
@@ -697,7 +683,7 @@ impl Scenario {
             ),
             ("planner_headings", Value::Int(self.planner_headings as i64)),
             ("planner_radii", Value::Int(self.planner_radii as i64)),
-            ("planner_refine", Value::Int(self.planner_refine as i64)),
+            ("planner_refine", Value::Bool(self.planner_refine)),
         ]);
         out
     }
@@ -722,17 +708,45 @@ impl Scenario {
 
     /// The predictor's nugget [dB^2]: `noise_var`, or sigma_omega^2 of the fading.
     pub fn predictor_noise_var_db2(&self) -> f64 {
-        self.noise_var_db2.unwrap_or_else(|| todo!("Fading::db_variance lands with the channel module"))
+        self.noise_var_db2.unwrap_or_else(|| self.channel.fading.db_variance())
     }
 
-    /// gamma(t) of J_tot at step t (Sec. III-C).
-    pub fn gamma_at(&self, t: usize) -> f64 {
-        let s = t as f64 / self.gamma_steps;
-        match self.gamma_schedule {
-            GammaShape::Constant => self.gamma,
-            GammaShape::Linear => self.gamma * (1.0 - s).max(0.0),
-            GammaShape::Exponential => self.gamma * (-s).exp(),
-        }
+    /// The schedule gamma(t) of J_tot (Sec. III-C).
+    pub fn gamma_schedule(&self) -> Result<GammaSchedule> {
+        check_non_negative("gamma", self.gamma)?;
+        let schedule = match self.gamma_schedule.as_str() {
+            "constant" => GammaSchedule::Constant(self.gamma),
+            "exponential" => {
+                if !(self.gamma_decay > 0.0 && self.gamma_decay <= 1.0) {
+                    return Err(CoreError::invalid(
+                        "gamma_decay",
+                        format!("must be in (0, 1], got {}", self.gamma_decay),
+                    ));
+                }
+                GammaSchedule::Exponential { g0: self.gamma, decay: self.gamma_decay }
+            }
+            "step" => {
+                check_non_negative("gamma_final", self.gamma_final)?;
+                GammaSchedule::Step { g0: self.gamma, g1: self.gamma_final, t_switch: self.gamma_switch }
+            }
+            other => {
+                return Err(CoreError::invalid(
+                    "gamma_schedule",
+                    format!("must be \"constant\", \"exponential\" or \"step\", got {other:?}"),
+                ));
+            }
+        };
+        schedule.validated()
+    }
+
+    /// The sensing model Lambda(q, x) (Sec. III-B).
+    pub fn sensing(&self) -> SensingModel {
+        SensingModel { eta: self.eta, eps: self.eps, rho: self.rho, r_s_m: self.r_s_m }
+    }
+
+    /// A, Theta and P0 as matrices.
+    pub fn target_matrices(&self) -> (Mat2, Mat2, Mat2) {
+        (mat2(self.target_a), mat2(self.process_cov), mat2(self.target_p0))
     }
 
     /// Number of discrete actions, `1 + n_headings * n_speeds` (0 = stay).
@@ -805,19 +819,15 @@ impl Scenario {
         if let Some(v) = self.noise_var_db2 {
             check_non_negative("noise_var", v)?;
         }
-        check_positive("eta", self.eta)?;
-        check_positive("eps", self.eps)?;
-        check_positive("rho", self.rho)?;
-        check_non_negative("r_s", self.r_s_m)?;
+        self.sensing().validated()?;
         crate::error::check_all_finite("target_a", &self.target_a)?;
-        check_sym_psd("process_cov", self.process_cov, false)?;
+        check_sym_psd("process_cov", self.process_cov, true)?;
         crate::error::check_all_finite("target_x0", &self.target_x0)?;
         check_sym_psd("target_p0", self.target_p0, true)?;
         if self.reward_mode == RewardMode::NegTraceP && self.task == Task::ChannelLearning {
             return Err(CoreError::invalid("reward_mode", "\"neg_trace_p\" needs a target (not channel_learning)"));
         }
-        check_non_negative("gamma", self.gamma)?;
-        check_positive("gamma_steps", self.gamma_steps)?;
+        self.gamma_schedule()?;
         if let Some(p) = self.robot_start {
             truth_ws.check_free("robot_start", p)?;
             if dist(p, self.base_station) < MIN_BS_DISTANCE_M {
@@ -835,6 +845,10 @@ impl Scenario {
         }
         Ok(self)
     }
+}
+
+fn mat2(m: [f64; 4]) -> Mat2 {
+    [[m[0], m[1]], [m[2], m[3]]]
 }
 
 fn pair(v: [f64; 2]) -> (f64, f64) {
@@ -858,6 +872,7 @@ fn rects(key: &str, v: &Value) -> Result<Vec<[f64; 4]>> {
 }
 
 /// Checks a row-major 2x2 matrix is finite, symmetric and positive semi-definite (definite if `strict`).
+/// Theta must be definite: the information form (Eq. 16) needs an invertible P(t+1|t).
 fn check_sym_psd(name: &str, m: [f64; 4], strict: bool) -> Result<()> {
     crate::error::check_all_finite(name, &m)?;
     let [a, b, c, d] = m;
@@ -970,13 +985,18 @@ mod tests {
     fn gamma_schedules() {
         let mut s = Scenario::preset("paper_tracking").unwrap();
         s.gamma = 2.0;
-        s.gamma_steps = 10.0;
-        assert_eq!(s.gamma_at(0), 2.0);
-        assert_eq!(s.gamma_at(5), 1.0);
-        assert_eq!(s.gamma_at(20), 0.0);
-        s.gamma_schedule = GammaShape::Exponential;
-        assert!((s.gamma_at(10) - 2.0 / std::f64::consts::E).abs() < 1e-15);
-        s.gamma_schedule = GammaShape::Constant;
-        assert_eq!(s.gamma_at(1000), 2.0);
+        s.gamma_decay = 0.5;
+        assert_eq!(s.gamma_schedule().unwrap().gamma(2), 0.5);
+        s.gamma_schedule = "step".into();
+        s.gamma_switch = 3;
+        s.gamma_final = 0.25;
+        let g = s.gamma_schedule().unwrap();
+        assert_eq!((g.gamma(2), g.gamma(3)), (2.0, 0.25));
+        s.gamma_schedule = "constant".into();
+        assert_eq!(s.gamma_schedule().unwrap().gamma(1000), 2.0);
+        let err = |k: &str, v: Value| Scenario::preset("paper_tracking").unwrap().with_overrides([(k, v)]).unwrap_err();
+        assert!(err("gamma_decay", Value::Float(1.5)).to_string().contains("gamma_decay"));
+        assert!(err("gamma_schedule", Value::Str("cosine".into())).to_string().contains("gamma_schedule"));
+        assert!(err("gamma", Value::Float(-1.0)).to_string().contains("gamma"));
     }
 }
