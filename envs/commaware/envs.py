@@ -99,7 +99,13 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
 
         if self._renderer is None:
             self._renderer = Renderer(self.render_mode, self.metadata["render_fps"])
-        return self._renderer.draw(self._sim.render_state())
+        return self._renderer.draw(self.render_state())
+
+    def render_state(self) -> dict[str, Any]:
+        """The full state as arrays (the truth included, for analysis and plots): ``truth_snr_db`` (ny, nx),
+        ``mean_db``/``std_db``/``p_connect`` (H, W), ``trajectory`` (t + 1, 2), ``measurements`` (k, 2),
+        ``target``, ``target_estimate`` (2,), ``target_cov`` (2, 2), workspace bounds, obstacles, base station."""
+        return self._sim.render_state()
 
     def close(self) -> None:
         """Closes the render window, if any."""

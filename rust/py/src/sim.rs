@@ -1,10 +1,13 @@
 //! Bindings of `commaware_core::sim`: `Scenario`, `Sim`, `BatchSim` (conversion only).
 
-use commaware_core::sim::{PRESETS, Scenario, Value};
-use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
+use commaware_core::sim::{
+    Action, ActionType, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Value,
+};
+use numpy::{PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
+use crate::convert;
 use crate::error::{core, invalid};
 
 /// Converts one keyword value to a [`Value`]; `key` names it in errors.
@@ -140,6 +143,332 @@ impl PyScenario {
     }
 }
 
+
+// ---- Sim and BatchSim ----
+
+/// `numpy.asarray(obj)` with its dtype kind (b'f', b'i', ...).
+fn as_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyUntypedArray>, u8)> {
+    let np = obj.py().import("numpy")?;
+    let a = np.call_method1("asarray", (obj,)).map_err(|_| invalid(name, "must be array-like"))?;
+    let a = a.cast_into::<PyUntypedArray>().map_err(|_| invalid(name, "must be array-like"))?;
+    let kind = a.dtype().kind();
+    Ok((a, kind))
+}
+
+fn float64_data(a: &Bound<'_, PyUntypedArray>) -> PyResult<Vec<f64>> {
+    let f = a.call_method1("astype", ("float64",))?;
+    let f = f.cast::<PyArrayDyn<f64>>()?.readonly();
+    Ok(f.as_array().iter().copied().collect())
+}
+
+fn int64_data(a: &Bound<'_, PyUntypedArray>) -> PyResult<Vec<i64>> {
+    let f = a.call_method1("astype", ("int64",))?;
+    let f = f.cast::<PyArrayDyn<i64>>()?.readonly();
+    Ok(f.as_array().iter().copied().collect())
+}
+
+/// Converts the actions of `n` envs (`None`: one unbatched action) for `action_type`.
+fn actions(name: &str, obj: &Bound<'_, PyAny>, discrete: bool, n: Option<usize>) -> PyResult<Vec<Action>> {
+    let (a, kind) = as_array(name, obj)?;
+    let shape = a.shape().to_vec();
+    if discrete {
+        let ok_shape = match n {
+            None => shape.is_empty() || shape == [1],
+            Some(n) => shape == [n],
+        };
+        if !matches!(kind, b'i' | b'u') {
+            return Err(invalid(name, format!("must be an integer (action_type=\"discrete\"), got dtype {}", a.dtype())));
+        }
+        if !ok_shape {
+            let want = n.map_or("()".to_owned(), |n| format!("({n},)"));
+            return Err(invalid(name, format!("must have shape {want}, got {shape:?}")));
+        }
+        return Ok(int64_data(&a)?.into_iter().map(Action::Discrete).collect());
+    }
+    let want: Vec<usize> = n.map_or(vec![2], |n| vec![n, 2]);
+    if !matches!(kind, b'f' | b'i' | b'u') {
+        return Err(invalid(name, format!("must be a real (float) array, got dtype {}", a.dtype())));
+    }
+    if shape != want {
+        return Err(invalid(name, format!("must have shape {want:?}, got {shape:?}")));
+    }
+    let v = float64_data(&a)?;
+    Ok(v.chunks_exact(2).map(|c| Action::Continuous([c[0], c[1]])).collect())
+}
+
+fn obs_dict<'py>(py: Python<'py>, obs: &[&Observation], shapes: &ObsShapes) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let batch = obs.len();
+    let lead: Vec<usize> = if shapes.batched { vec![batch] } else { Vec::new() };
+    let with = |s: &[usize]| lead.iter().chain(s).copied().collect::<Vec<usize>>();
+    let maps: Vec<f32> = obs.iter().flat_map(|o| o.maps.iter().copied()).collect();
+    d.set_item("maps", f32_array(py, with(&shapes.maps), maps)?)?;
+    let robot: Vec<f32> = obs.iter().flat_map(|o| o.robot).collect();
+    d.set_item("robot", f32_array(py, with(&[2]), robot)?)?;
+    if shapes.target {
+        let target: Vec<f32> = obs.iter().flat_map(|o| o.target.unwrap_or_default()).collect();
+        d.set_item("target", f32_array(py, with(&[TARGET_LEN]), target)?)?;
+    }
+    Ok(d)
+}
+
+fn f32_array(py: Python<'_>, shape: Vec<usize>, data: Vec<f32>) -> PyResult<Bound<'_, PyAny>> {
+    let a = numpy::ndarray::ArrayD::from_shape_vec(shape, data).map_err(|e| invalid("observation", e.to_string()))?;
+    Ok(numpy::IntoPyArray::into_pyarray(a, py).into_any())
+}
+
+/// The info of one step as a dict of Python scalars.
+fn info_dict<'py>(py: Python<'py>, i: &Info) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("received", i.received)?;
+    d.set_item("trace_p", i.trace_p)?;
+    d.set_item("expected_innovation", i.expected_innovation)?;
+    d.set_item("realized_innovation", i.realized_innovation)?;
+    d.set_item("p_connect", i.p_connect)?;
+    d.set_item("anmse", i.anmse)?;
+    d.set_item("anmse_realized", i.anmse_realized)?;
+    d.set_item("prediction_mse", i.prediction_mse)?;
+    d.set_item("n_measurements", i.n_measurements)?;
+    d.set_item("moved", i.moved)?;
+    Ok(d)
+}
+
+/// The infos of a batch as a dict of (n,) arrays.
+fn info_arrays<'py>(py: Python<'py>, infos: &[&Info]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let f = |g: fn(&Info) -> f64| PyArray1::from_vec(py, infos.iter().map(|i| g(i)).collect());
+    let b = |g: fn(&Info) -> bool| PyArray1::from_vec(py, infos.iter().map(|i| g(i)).collect());
+    d.set_item("received", b(|i| i.received))?;
+    d.set_item("trace_p", f(|i| i.trace_p))?;
+    d.set_item("expected_innovation", f(|i| i.expected_innovation))?;
+    d.set_item("realized_innovation", f(|i| i.realized_innovation))?;
+    d.set_item("p_connect", f(|i| i.p_connect))?;
+    d.set_item("anmse", f(|i| i.anmse))?;
+    d.set_item("anmse_realized", f(|i| i.anmse_realized))?;
+    d.set_item("prediction_mse", f(|i| i.prediction_mse))?;
+    d.set_item("n_measurements", PyArray1::from_vec(py, infos.iter().map(|i| i.n_measurements as i64).collect()))?;
+    d.set_item("moved", b(|i| i.moved))?;
+    Ok(d)
+}
+
+struct ObsShapes {
+    maps: Vec<usize>,
+    target: bool,
+    batched: bool,
+}
+
+fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
+    ObsShapes { maps: vec![N_MAPS, s.map_shape.0, s.map_shape.1], target: s.task.has_target(), batched }
+}
+
+fn bounds_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, shape, lo, hi) in sim.observation_bounds() {
+        d.set_item(name, (f32_array(py, shape.clone(), lo)?, f32_array(py, shape, hi)?))?;
+    }
+    Ok(d)
+}
+
+fn action_to_py<'py>(py: Python<'py>, a: Action) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match a {
+        Action::Continuous(u) => PyArray1::from_vec(py, vec![u[0] as f32, u[1] as f32]).into_any(),
+        Action::Discrete(i) => i.into_pyobject(py)?.into_any(),
+    })
+}
+
+fn render_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> {
+    let r = core(sim.render_state())?;
+    let s = sim.scenario();
+    let ws = &r.truth_workspace;
+    let (h, w) = r.map_shape;
+    let d = PyDict::new(py);
+    d.set_item("task", s.task.name())?;
+    d.set_item("has_target", s.task.has_target())?;
+    d.set_item("x", ws.x_bounds())?;
+    d.set_item("y", ws.y_bounds())?;
+    d.set_item("obstacles", s.obstacles.iter().map(|o| (o[0], o[1], o[2], o[3])).collect::<Vec<_>>())?;
+    d.set_item("base_station", (s.base_station[0], s.base_station[1]))?;
+    d.set_item("threshold_db", s.threshold_db)?;
+    d.set_item("truth_snr_db", convert::to_py2(py, r.truth_snr_db, ws.ny(), ws.nx()))?;
+    d.set_item("mean_db", convert::to_py2(py, r.mean_db, h, w))?;
+    d.set_item("std_db", convert::to_py2(py, r.std_db, h, w))?;
+    d.set_item("p_connect", convert::to_py2(py, r.p_connect, h, w))?;
+    d.set_item("trajectory", convert::points_to_py(py, &r.trajectory))?;
+    d.set_item("measurements", convert::points_to_py(py, &r.measurements))?;
+    d.set_item("target", convert::to_py1(py, r.target.to_vec()))?;
+    d.set_item("target_estimate", convert::to_py1(py, r.target_estimate.to_vec()))?;
+    let p = r.target_cov;
+    d.set_item("target_cov", convert::to_py2(py, vec![p[0][0], p[0][1], p[1][0], p[1][1]], 2, 2))?;
+    d.set_item("t", r.t)?;
+    Ok(d)
+}
+
+fn seeds(name: &str, obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<u64>> {
+    let (a, kind) = as_array(name, obj)?;
+    if !matches!(kind, b'i' | b'u') || a.shape() != [n] {
+        return Err(invalid(name, format!("must be {n} non-negative integers, got shape {:?} dtype {}", a.shape(), a.dtype())));
+    }
+    let f = a.call_method1("astype", ("uint64",))?;
+    let f = f.cast::<PyArrayDyn<u64>>()?.readonly();
+    Ok(f.as_array().iter().copied().collect())
+}
+
+/// One environment (the transition of ARCHITECTURE.md sec. 3) over a `Scenario`.
+#[pyclass(name = "Sim", module = "commaware._core")]
+pub struct PySim {
+    inner: Sim,
+}
+
+type PyStepOut<'py> = (Bound<'py, PyDict>, f64, bool, bool, Bound<'py, PyDict>);
+
+#[pymethods]
+impl PySim {
+    #[new]
+    fn new(scenario: &PyScenario) -> PyResult<Self> {
+        Ok(Self { inner: core(Sim::new(scenario.inner.clone()))? })
+    }
+
+    /// The scenario.
+    #[getter]
+    fn scenario(&self) -> PyScenario {
+        PyScenario { inner: self.inner.scenario().clone() }
+    }
+
+    /// Steps since the last reset.
+    #[getter]
+    fn t(&self) -> usize {
+        self.inner.t()
+    }
+
+    /// Starts an episode from `seed` (u64); returns `(obs, info)`.
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+        let sim = &mut self.inner;
+        let (obs, info) = core(py.detach(|| sim.reset(seed)))?;
+        Ok((obs_dict(py, &[&obs], &shapes(self.inner.scenario(), false))?, info_dict(py, &info)?))
+    }
+
+    /// One step; `action` a float array of shape (2,) or an integer (discrete). Returns
+    /// `(obs, reward, terminated, truncated, info)`.
+    fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<PyStepOut<'py>> {
+        let discrete = self.inner.scenario().action_type == ActionType::Discrete;
+        let a = actions("action", action, discrete, None)?[0];
+        let sim = &mut self.inner;
+        let st = core(py.detach(|| sim.step(a)))?;
+        let obs = obs_dict(py, &[&st.obs], &shapes(self.inner.scenario(), false))?;
+        Ok((obs, st.reward, st.terminated, st.truncated, info_dict(py, &st.info)?))
+    }
+
+    /// `{key: (low, high)}` float32 bounds of each observation entry.
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        bounds_dict(py, &self.inner)
+    }
+
+    /// The greedy planner's action (from the robot's belief only), in the action space.
+    #[pyo3(signature = (objective, gamma = None))]
+    fn planner_action<'py>(&self, py: Python<'py>, objective: &str, gamma: Option<f64>) -> PyResult<Bound<'py, PyAny>> {
+        let sim = &self.inner;
+        let a = core(py.detach(|| sim.planner_action(objective, gamma)))?;
+        action_to_py(py, a)
+    }
+
+    /// Everything the renderer draws, as a dict of arrays (the truth included).
+    fn render_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        render_dict(py, &self.inner)
+    }
+}
+
+/// `num_envs` environments of one scenario stepped in parallel (rayon, GIL released).
+#[pyclass(name = "BatchSim", module = "commaware._core")]
+pub struct PyBatchSim {
+    inner: BatchSim,
+    scenario: Scenario,
+}
+
+type PyBatchOut<'py> = (
+    Bound<'py, PyDict>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyDict>,
+    Vec<(usize, Bound<'py, PyDict>, Bound<'py, PyDict>)>,
+);
+
+#[pymethods]
+impl PyBatchSim {
+    #[new]
+    #[pyo3(signature = (scenario, num_envs, num_threads = None))]
+    fn new(scenario: &PyScenario, num_envs: usize, num_threads: Option<usize>) -> PyResult<Self> {
+        Ok(Self { inner: core(BatchSim::new(scenario.inner.clone(), num_envs, num_threads))?, scenario: scenario.inner.clone() })
+    }
+
+    /// Number of sub-environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    /// Threads of the batch's pool.
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.inner.num_threads()
+    }
+
+    /// Resets sub-env i with `seeds[i]`; returns batched `(obs, infos)`.
+    fn reset<'py>(&mut self, py: Python<'py>, seeds: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+        let s = self::seeds("seeds", seeds, self.inner.num_envs())?;
+        let batch = &mut self.inner;
+        let out = core(py.detach(|| batch.reset(&s)))?;
+        let obs: Vec<&Observation> = out.iter().map(|o| &o.0).collect();
+        let infos: Vec<&Info> = out.iter().map(|o| &o.1).collect();
+        Ok((obs_dict(py, &obs, &shapes(&self.scenario, true))?, info_arrays(py, &infos)?))
+    }
+
+    /// Steps every sub-env; those reaching `max_episode_steps` reset with `next_seeds[i]`.
+    /// Returns `(obs, rewards, terminated, truncated, infos, finals)`, `finals` a list of
+    /// `(i, last_obs, last_info)` of the episodes that ended.
+    fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>, next_seeds: &Bound<'py, PyAny>) -> PyResult<PyBatchOut<'py>> {
+        let n = self.inner.num_envs();
+        let discrete = self.scenario.action_type == ActionType::Discrete;
+        let a = self::actions("actions", actions, discrete, Some(n))?;
+        let s = self::seeds("next_seeds", next_seeds, n)?;
+        let batch = &mut self.inner;
+        let out = core(py.detach(|| batch.step(&a, &s)))?;
+        let obs: Vec<&Observation> = out.iter().map(|o| &o.step.obs).collect();
+        let infos: Vec<&Info> = out.iter().map(|o| &o.step.info).collect();
+        let rewards = PyArray1::from_vec(py, out.iter().map(|o| o.step.reward).collect());
+        let term = PyArray1::from_vec(py, out.iter().map(|o| o.step.terminated).collect());
+        let trunc = PyArray1::from_vec(py, out.iter().map(|o| o.step.truncated).collect());
+        let single = shapes(&self.scenario, false);
+        let finals = out
+            .iter()
+            .enumerate()
+            .filter_map(|(i, o)| o.last.as_ref().map(|l| (i, l)))
+            .map(|(i, (o, inf))| Ok((i, obs_dict(py, &[o], &single)?, info_dict(py, inf)?)))
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok((obs_dict(py, &obs, &shapes(&self.scenario, true))?, rewards, term, trunc, info_arrays(py, &infos)?, finals))
+    }
+
+    /// `{key: (low, high)}` of one sub-env's observation.
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        bounds_dict(py, core(self.inner.sim(0))?)
+    }
+
+    /// The greedy planner's action of sub-env `index`.
+    #[pyo3(signature = (index, objective, gamma = None))]
+    fn planner_action<'py>(&self, py: Python<'py>, index: usize, objective: &str, gamma: Option<f64>) -> PyResult<Bound<'py, PyAny>> {
+        let sim = core(self.inner.sim(index))?;
+        let a = core(py.detach(|| sim.planner_action(objective, gamma)))?;
+        action_to_py(py, a)
+    }
+
+    /// The render state of sub-env `index`.
+    fn render_state<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        render_dict(py, core(self.inner.sim(index))?)
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyScenario>()
+    m.add_class::<PyScenario>()?;
+    m.add_class::<PySim>()?;
+    m.add_class::<PyBatchSim>()
 }

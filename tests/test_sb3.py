@@ -1,0 +1,88 @@
+"""The stable-baselines3 adapter: SB3's check_env, terminal observations, SubprocVecEnv with spawn, PPO smoke."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import commaware
+from tests.test_envs import SMALL, make_small_tracking
+
+sb3 = pytest.importorskip("stable_baselines3")
+
+from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
+from stable_baselines3.common.vec_env import SubprocVecEnv  # noqa: E402
+
+from commaware.sb3 import SB3VecEnv, make_sb3_vec_env  # noqa: E402
+
+IDS = list(commaware.ENV_IDS)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("action_type", ["continuous", "discrete"])
+def test_sb3_check_env(env_id, action_type):
+    sb3_check_env(gym.make(env_id, action_type=action_type).unwrapped, warn=True)
+
+
+def test_adapter_reports_terminal_observations():
+    venv = make_sb3_vec_env("commaware/TargetTracking-v0", 2, seed=4, max_episode_steps=3, **SMALL)
+    native = gym.make_vec(
+        "commaware/TargetTracking-v0", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=3, **SMALL
+    )
+    obs = venv.reset()
+    nobs, _ = native.reset(seed=4)
+    np.testing.assert_array_equal(obs["maps"], nobs["maps"])
+    for t in range(6):
+        actions = np.full((2, 2), 0.3, dtype=np.float32)
+        obs, rewards, dones, infos = venv.step(actions)
+        nobs, nrew, _, ntrunc, ninfos = native.step(actions)
+        np.testing.assert_array_equal(obs["robot"], nobs["robot"])
+        np.testing.assert_array_equal(rewards, nrew.astype(np.float32))
+        assert list(dones) == list(ntrunc) == [t % 3 == 2] * 2
+        for i, info in enumerate(infos):
+            assert set(commaware_info_keys()) <= set(info)
+            if dones[i]:
+                assert info["TimeLimit.truncated"] is True
+                np.testing.assert_array_equal(info["terminal_observation"]["maps"], ninfos["final_obs"][i]["maps"])
+            else:
+                assert "terminal_observation" not in info
+    assert venv.get_attr("render_mode") == [None, None]
+    assert venv.env_is_wrapped(gym.Wrapper) == [False, False]
+    assert len(venv.env_method("planner_action", "tgt")) == 2
+    with pytest.raises(ValueError, match="native"):
+        SB3VecEnv(gym.make_vec("commaware/TargetTracking-v0", num_envs=1, vectorization_mode="sync", **SMALL))
+
+
+def commaware_info_keys():
+    from tests.test_envs import INFO_KEYS
+
+    return INFO_KEYS
+
+
+def test_subproc_vec_env_with_spawn():
+    venv = SubprocVecEnv([make_small_tracking] * 2, start_method="spawn")
+    try:
+        venv.seed(0)
+        obs = venv.reset()
+        assert obs["maps"].shape == (2, 5, 8, 8)
+        obs, rewards, dones, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        assert rewards.shape == (2,)
+    finally:
+        venv.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("action_type", ["continuous", "discrete"])
+def test_ppo_learns_a_few_hundred_steps_on_the_adapter(action_type):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    venv = VecMonitor(
+        make_sb3_vec_env("commaware/CommAware-v0", 2, seed=0, max_episode_steps=32, action_type=action_type, **SMALL)
+    )
+    model = PPO("MultiInputPolicy", venv, n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
+    model.learn(total_timesteps=256)
+    obs = venv.reset()
+    action, _ = model.predict(obs, deterministic=True)
+    assert venv.action_space.contains(action[0])
