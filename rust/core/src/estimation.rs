@@ -86,7 +86,9 @@ fn check_distinct(points: &[Point]) -> Result<()> {
         if let Some(j) = points[..i].iter().position(|q| q == p) {
             return Err(CoreError::invalid(
                 "X",
-                format!("rows {j} and {i} are the same position {p:?}: R' is singular without a nugget (noise_var > 0)"),
+                format!(
+                    "rows {j} and {i} are the same position {p:?}: R' is singular without a nugget (noise_var > 0)"
+                ),
             ));
         }
     }
@@ -143,10 +145,13 @@ fn alpha_from_rss(rss: f64, k: usize) -> Result<f64> {
 
 /// Eq. 5 (the beta -> 0 limit of Eq. 4): `theta = (H^T H)^-1 H^T Y`, `alpha = RSS / k`.
 pub fn ols(points: &[Point], y_db: &[f64], base_station: Point) -> Result<PathLossFit> {
-    let h1 = regressor_column(points, y_db, base_station)?;
-    let ones = vec![1.0; points.len()];
-    let (theta, rss) = wls(&ones, &h1, y_db, None)?;
-    Ok(PathLossFit { theta, alpha_db2: alpha_from_rss(rss, points.len())? })
+    ols_fit(&regressor_column(points, y_db, base_station)?, y_db)
+}
+
+/// Eq. 5 given the log-distance column.
+fn ols_fit(h1: &[f64], y_db: &[f64]) -> Result<PathLossFit> {
+    let (theta, rss) = wls(&vec![1.0; h1.len()], h1, y_db, None)?;
+    Ok(PathLossFit { theta, alpha_db2: alpha_from_rss(rss, h1.len())? })
 }
 
 /// Cholesky factor of R'(beta), O(k^3).
@@ -205,7 +210,8 @@ const BRENT_TOL: f64 = 1e-7;
 impl Spectral {
     fn new(points: &[Point], h1: &[f64], y_db: &[f64], beta_m: f64, noise_var: f64, scale: f64) -> Self {
         let k = points.len();
-        let r = DMatrix::from_fn(k, k, |i, j| if i == j { 1.0 } else { correlation(dist(points[i], points[j]), beta_m) });
+        let r =
+            DMatrix::from_fn(k, k, |i, j| if i == j { 1.0 } else { correlation(dist(points[i], points[j]), beta_m) });
         let eig = r.symmetric_eigen();
         let u = &eig.eigenvectors;
         let rot = |v: &[f64]| -> Vec<f64> { (0..k).map(|c| (0..k).map(|i| u[(i, c)] * v[i]).sum()).collect() };
@@ -356,7 +362,13 @@ fn brent_min(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f
 ///   evaluation O(k); a log-spaced grid over `[1e-8, 1e4]` x the OLS residual variance, then
 ///   Brent on log alpha. If the likelihood still rises at a grid end (e.g. the nugget explains
 ///   all variation, alpha -> 0) that bound is returned.
-pub fn gls(points: &[Point], y_db: &[f64], base_station: Point, beta_m: f64, noise_var_db2: f64) -> Result<PathLossFit> {
+pub fn gls(
+    points: &[Point],
+    y_db: &[f64],
+    base_station: Point,
+    beta_m: f64,
+    noise_var_db2: f64,
+) -> Result<PathLossFit> {
     let h1 = regressor_column(points, y_db, base_station)?;
     check_positive("beta", beta_m)?;
     check_non_negative("noise_var", noise_var_db2)?;
@@ -379,19 +391,17 @@ pub fn estimate_path_loss(
     beta_m: Option<f64>,
     noise_var_db2: f64,
 ) -> Result<PathLossFit> {
-    match beta_m {
-        Some(beta) => gls(points, y_db, base_station, beta, noise_var_db2),
-        None => {
-            check_non_negative("noise_var", noise_var_db2)?;
-            if noise_var_db2 != 0.0 {
-                return Err(CoreError::invalid(
-                    "noise_var",
-                    "must be 0 when beta is None (Eq. 5, the uncorrelated limit, has no nugget)",
-                ));
-            }
-            ols(points, y_db, base_station)
+    let Some(beta) = beta_m else {
+        check_non_negative("noise_var", noise_var_db2)?;
+        if noise_var_db2 != 0.0 {
+            return Err(CoreError::invalid(
+                "noise_var",
+                "must be 0 when beta is None (Eq. 5, the uncorrelated limit, has no nugget)",
+            ));
         }
-    }
+        return ols(points, y_db, base_station);
+    };
+    gls(points, y_db, base_station, beta, noise_var_db2)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -641,50 +651,22 @@ pub fn estimate_base_station(
     initial: Option<Point>,
 ) -> Result<(Point, PathLossFit)> {
     check_data(points, y_db)?;
-    let (lo, hi) = match bounds {
-        Some([lo, hi]) => {
-            if !(lo.iter().chain(&hi).all(|v| v.is_finite()) && lo[0] < hi[0] && lo[1] < hi[1]) {
-                return Err(CoreError::invalid(
-                    "bounds",
-                    format!("must be finite ((x0, y0), (x1, y1)) with x0 < x1, y0 < y1, got {:?}", [lo, hi]),
-                ));
-            }
-            (lo, hi)
-        }
-        None => {
-            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-            for p in points {
-                for a in 0..2 {
-                    lo[a] = lo[a].min(p[a]);
-                    hi[a] = hi[a].max(p[a]);
-                }
-            }
-            let pad = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
-            ([lo[0] - pad, lo[1] - pad], [hi[0] + pad, hi[1] + pad])
-        }
-    };
+    let [lo, hi] = search_box(points, bounds)?;
     if let Some(q) = initial
         && !(q.iter().all(|v| v.is_finite()) && (0..2).all(|a| q[a] >= lo[a] && q[a] <= hi[a]))
     {
         return Err(CoreError::invalid("initial", format!("must be finite and inside the bounds, got {q:?}")));
     }
-    let whitening = match beta_m {
-        Some(beta) => {
+    let whitening = beta_m
+        .map(|beta| {
             check_positive("beta", beta)?;
             check_distinct(points)?;
-            Some(factor_correlation(points, beta)?)
-        }
-        None => None,
-    };
+            factor_correlation(points, beta)
+        })
+        .transpose()?;
     let fit_at = |q: Point| -> Result<PathLossFit> {
         let h1 = log_distance_column(points, q)?;
-        match &whitening {
-            Some(l) => Whitened::new(l, &h1, y_db).fit(),
-            None => {
-                let (theta, rss) = wls(&vec![1.0; points.len()], &h1, y_db, None)?;
-                Ok(PathLossFit { theta, alpha_db2: alpha_from_rss(rss, points.len())? })
-            }
-        }
+        if let Some(l) = &whitening { Whitened::new(l, &h1, y_db).fit() } else { ols_fit(&h1, y_db) }
     };
     let objective = |q: Point| -> f64 {
         if (0..2).any(|a| !(q[a] >= lo[a] && q[a] <= hi[a])) {
@@ -695,7 +677,10 @@ pub fn estimate_base_station(
     let step = [(hi[0] - lo[0]) / BS_GRID as f64, (hi[1] - lo[1]) / BS_GRID as f64];
     let mut nodes: Vec<(f64, Point)> = (0..BS_GRID * BS_GRID)
         .map(|i| {
-            let q = [lo[0] + (i % BS_GRID) as f64 * step[0] + 0.5 * step[0], lo[1] + (i / BS_GRID) as f64 * step[1] + 0.5 * step[1]];
+            let q = [
+                lo[0] + (i % BS_GRID) as f64 * step[0] + 0.5 * step[0],
+                lo[1] + (i / BS_GRID) as f64 * step[1] + 0.5 * step[1],
+            ];
             (objective(q), q)
         })
         .filter(|(f, _)| f.is_finite())
@@ -710,6 +695,29 @@ pub fn estimate_base_station(
     Ok((best.0, fit_at(best.0)?))
 }
 
+/// The search box `[lower-left, upper-right]` [m]: `bounds` checked, or the bounding box of
+/// the positions widened by its larger side (at least 1 m) on every side.
+fn search_box(points: &[Point], bounds: Option<[Point; 2]>) -> Result<[Point; 2]> {
+    if let Some([lo, hi]) = bounds {
+        if !(lo.iter().chain(&hi).all(|v| v.is_finite()) && lo[0] < hi[0] && lo[1] < hi[1]) {
+            return Err(CoreError::invalid(
+                "bounds",
+                format!("must be finite ((x0, y0), (x1, y1)) with x0 < x1, y0 < y1, got {:?}", [lo, hi]),
+            ));
+        }
+        return Ok([lo, hi]);
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let pad = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
+    Ok([[lo[0] - pad, lo[1] - pad], [hi[0] + pad, hi[1] + pad]])
+}
+
 /// Nelder-Mead in 2-D (reflection 1, expansion 2, contraction 1/2, shrink 1/2) from `x0`
 /// with the initial simplex `x0, x0 + step_x e_x, x0 + step_y e_y`; stops when the simplex is
 /// smaller than 1e-9 of `step` or after 1000 iterations. Returns `(x, f(x))`.
@@ -722,7 +730,9 @@ fn nelder_mead_2d(f: impl Fn(Point) -> f64, x0: Point, step: [f64; 2]) -> (Point
         idx.sort_by(|&i, &j| fs[i].total_cmp(&fs[j]));
         s = idx.map(|i| s[i]);
         fs = idx.map(|i| fs[i]);
-        let size = (1..3).map(|i| ((s[i][0] - s[0][0]) / step[0]).abs().max(((s[i][1] - s[0][1]) / step[1]).abs())).fold(0.0, f64::max);
+        let size = (1..3)
+            .map(|i| ((s[i][0] - s[0][0]) / step[0]).abs().max(((s[i][1] - s[0][1]) / step[1]).abs()))
+            .fold(0.0, f64::max);
         if size < 1e-9 {
             break;
         }
@@ -873,8 +883,10 @@ mod tests {
         let r = dense_r(&pts, beta) * fit.alpha_db2 + DMatrix::identity(50, 50) * s;
         let ri = r.try_inverse().unwrap();
         let h = design(&pts, BS);
-        let theta =
-            (h.transpose() * &ri * &h).try_inverse().unwrap() * h.transpose() * &ri * nalgebra::DVector::from_column_slice(&y);
+        let theta = (h.transpose() * &ri * &h).try_inverse().unwrap()
+            * h.transpose()
+            * &ri
+            * nalgebra::DVector::from_column_slice(&y);
         assert_relative_eq!(fit.theta[1], theta[1], max_relative = 1e-9);
     }
 
@@ -935,7 +947,8 @@ mod tests {
         let pts = positions(60, 9);
         let mut rng = stream(9, Stream::Field);
         // White residuals: the ML beta is at (or near) the lower bound.
-        let y: Vec<f64> = pts.iter().map(|p| path_loss_db(*p, BS, THETA) + rng.sample::<f64, _>(StandardNormal)).collect();
+        let y: Vec<f64> =
+            pts.iter().map(|p| path_loss_db(*p, BS, THETA) + rng.sample::<f64, _>(StandardNormal)).collect();
         let beta = estimate_beta_ml(&pts, &y, BS, 0.0).unwrap();
         let (lo, hi) = beta_search_bounds(&pts).unwrap();
         assert!(beta >= lo && beta <= hi);
@@ -1051,10 +1064,13 @@ mod tests {
         assert_eq!(name(estimate_path_loss(&pts, &y, BS, None, 1.0).unwrap_err()), "noise_var");
         assert_eq!(name(estimate_beta_empirical(&pts, &y, BS, 0.0, THETA, true, None).unwrap_err()), "alpha");
         assert_eq!(name(estimate_beta_empirical(&pts, &y, BS, 4.0, [f64::NAN, 3.0], true, None).unwrap_err()), "theta");
-        assert_eq!(name(estimate_beta_empirical(&pts, &y, BS, 4.0, THETA, true, Some(1e-12)).unwrap_err()), "bin_width");
+        assert_eq!(
+            name(estimate_beta_empirical(&pts, &y, BS, 4.0, THETA, true, Some(1e-12)).unwrap_err()),
+            "bin_width"
+        );
         // All positions at one distance from q_b: H is singular.
         let circle: Vec<Point> =
-            (0..6).map(|i| f64::from(i)).map(|t| [BS[0] + 5.0 * t.cos(), BS[1] + 5.0 * t.sin()]).collect();
+            (0..6).map(f64::from).map(|t| [BS[0] + 5.0 * t.cos(), BS[1] + 5.0 * t.sin()]).collect();
         let yc = vec![-30.0, -31.0, -29.0, -30.5, -30.2, -29.1];
         assert_eq!(name(ols(&circle, &yc, BS).unwrap_err()), "X");
         assert_eq!(name(gls(&circle, &yc, BS, 5.0, 0.0).unwrap_err()), "X");
@@ -1073,7 +1089,55 @@ mod tests {
             e = Err(CoreError::InvalidState(String::new()));
         }
         assert!(e.is_err());
-        assert_eq!(name(estimate_base_station(&pts, &y, None, Some([[1.0, 1.0], [0.0, 2.0]]), None).unwrap_err()), "bounds");
+        assert_eq!(
+            name(estimate_base_station(&pts, &y, None, Some([[1.0, 1.0], [0.0, 2.0]]), None).unwrap_err()),
+            "bounds"
+        );
         assert_eq!(name(estimate_base_station(&pts, &y, None, None, Some([1e6, 0.0])).unwrap_err()), "initial");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+        /// Shifting y by c shifts K_dB by c; translating positions and q_b together changes
+        /// nothing else (Eq. 4 depends on distances only).
+        #[test]
+        fn gls_is_equivariant(seed in 0_u64..1000, c in -20.0..20.0_f64, tx in -100.0..100.0_f64,
+                              ty in -100.0..100.0_f64, beta in 0.5..50.0_f64, s in 0.0..2.0_f64) {
+            let pts = positions(20, seed);
+            let y = sample(&pts, BS, 4.0, 10.0, 0.5, seed);
+            let a = gls(&pts, &y, BS, beta, s).unwrap();
+            let moved: Vec<Point> = pts.iter().map(|p| [p[0] + tx, p[1] + ty]).collect();
+            let shifted: Vec<f64> = y.iter().map(|v| v + c).collect();
+            let b = gls(&moved, &shifted, [BS[0] + tx, BS[1] + ty], beta, s).unwrap();
+            let close = |u: f64, v: f64, tol: f64| (u - v).abs() <= tol * u.abs().max(v.abs()).max(1.0);
+            proptest::prop_assert!(close(b.theta[0], a.theta[0] + c, 1e-6), "{a:?} {b:?}");
+            proptest::prop_assert!(close(b.theta[1], a.theta[1], 1e-6), "{a:?} {b:?}");
+            proptest::prop_assert!(close(b.alpha_db2, a.alpha_db2, 1e-6), "{a:?} {b:?}");
+        }
+
+        /// Scaling every position (and q_b) by c scales the Eq. 6 and the ML beta by c (the
+        /// default bins and the ML search bounds scale with the geometry). Positions are
+        /// jittered off the grid: on a lattice many pair distances sit exactly on bin edges,
+        /// where rounding decides the bin.
+        #[test]
+        fn beta_estimates_scale_with_the_geometry(seed in 0_u64..1000, c in 0.1..10.0_f64) {
+            let mut rng = stream(seed, Stream::Episode);
+            let pts: Vec<Point> = positions(40, seed)
+                .iter()
+                .map(|p| [p[0] + rng.random_range(-0.2..0.2), p[1] + rng.random_range(-0.2..0.2)])
+                .collect();
+            let y = sample(&pts, BS, 4.0, 10.0, 0.0, seed);
+            let fit = ols(&pts, &y, BS).unwrap();
+            let scaled: Vec<Point> = pts.iter().map(|p| [c * p[0], c * p[1]]).collect();
+            let bs = [c * BS[0], c * BS[1]];
+            let fit_c = ols(&scaled, &y, bs).unwrap();
+            if let Ok(b) = estimate_beta_empirical(&pts, &y, BS, fit.alpha_db2, fit.theta, true, None) {
+                let bc = estimate_beta_empirical(&scaled, &y, bs, fit_c.alpha_db2, fit_c.theta, true, None).unwrap();
+                proptest::prop_assert!((bc - c * b).abs() <= 1e-8 * c * b, "{bc} vs {c} * {b}");
+            }
+            let (b, bc) = (estimate_beta_ml(&pts, &y, BS, 0.0).unwrap(), estimate_beta_ml(&scaled, &y, bs, 0.0).unwrap());
+            proptest::prop_assert!((bc - c * b).abs() <= 1e-4 * c * b, "{bc} vs {c} * {b}");
+        }
     }
 }

@@ -32,7 +32,8 @@ fn estimate_path_loss<'py>(
     beta: Option<f64>,
     noise_var: f64,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
-    let (pts, y, bs) = (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
+    let (pts, y, bs) =
+        (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
     let fit = core(py.detach(|| estimation::estimate_path_loss(&pts, &y, bs, beta, noise_var)))?;
     Ok((PyArray1::from_slice(py, &fit.theta), fit.alpha_db2))
 }
@@ -51,7 +52,8 @@ fn estimate_beta(
     weighted: bool,
     bin_width: Option<f64>,
 ) -> PyResult<f64> {
-    let (pts, y, bs) = (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
+    let (pts, y, bs) =
+        (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
     let theta = pair("theta", &theta)?;
     core(py.detach(|| estimation::estimate_beta_empirical(&pts, &y, bs, alpha, theta, weighted, bin_width)))
 }
@@ -67,7 +69,8 @@ fn empirical_correlation<'py>(
     theta: Arr1<'py>,
     bin_width: Option<f64>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>)> {
-    let (pts, y, bs) = (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
+    let (pts, y, bs) =
+        (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
     let theta = pair("theta", &theta)?;
     let bins = core(py.detach(|| estimation::empirical_correlation(&pts, &y, bs, theta, bin_width)))?;
     let d = bins.iter().map(|b| b.d_m).collect();
@@ -80,7 +83,8 @@ fn empirical_correlation<'py>(
 #[pyfunction]
 #[pyo3(signature = (X, y, base_station, noise_var = 0.0))]
 fn estimate_beta_ml(py: Python<'_>, X: Arr2<'_>, y: Arr1<'_>, base_station: Arr1<'_>, noise_var: f64) -> PyResult<f64> {
-    let (pts, y, bs) = (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
+    let (pts, y, bs) =
+        (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
     core(py.detach(|| estimation::estimate_beta_ml(&pts, &y, bs, noise_var)))
 }
 
@@ -95,7 +99,8 @@ fn profile_log_likelihood(
     beta: f64,
     noise_var: f64,
 ) -> PyResult<f64> {
-    let (pts, y, bs) = (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
+    let (pts, y, bs) =
+        (convert::points("X", &X)?, convert::vector("y", &y, None)?, pair("base_station", &base_station)?);
     core(py.detach(|| estimation::profile_log_likelihood(&pts, &y, bs, beta, noise_var)))
 }
 
