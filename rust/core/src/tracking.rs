@@ -26,7 +26,7 @@
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 
-use crate::error::{CoreError, Result, check_all_finite, check_positive, check_non_negative};
+use crate::error::{CoreError, Result, check_all_finite, check_non_negative, check_positive};
 use crate::geometry::Point;
 use crate::linalg::PIVOT_FLOOR;
 
@@ -297,11 +297,12 @@ impl PacketDropKalman {
         } else {
             (x_pred, p_pred, j_pred)
         };
-        // An unstable A with many drops lets P grow without bound; report instead of
-        // carrying inf/NaN forward.
-        if !(x.iter().chain(&flat(&p)).chain(&flat(&j)).all(|v| v.is_finite()) && j[0][0] > 0.0) {
+        // An unstable A with many drops lets P grow without bound (and its condition number
+        // with it): report that instead of carrying inf/NaN or an indefinite P forward.
+        if !(x.iter().all(|v| v.is_finite()) && is_numerically_pd(&p) && is_numerically_pd(&j)) {
             return Err(CoreError::InvalidState(format!(
-                "the estimate diverged (x = {x:?}, P = {p:?}): the filter state is left at the previous step"
+                "the estimate diverged: P = {p:?} is no longer finite and numerically positive definite \
+                 (unstable A with too many dropped packets?); the filter is left at the previous step"
             )));
         }
         (self.x, self.p, self.j) = (x, p, j);
@@ -405,6 +406,11 @@ fn check_spd(name: &str, m: Mat2) -> Result<Mat2> {
     Ok(m)
 }
 
+/// Finite with positive pivots: the test applied to each new P and J.
+fn is_numerically_pd(m: &Mat2) -> bool {
+    flat(m).iter().all(|v| v.is_finite()) && m[0][0] > 0.0 && m[0][0] * m[1][1] - m[0][1] * m[1][0] > 0.0
+}
+
 /// Symmetric positive semi-definite (diagonal >= 0, det >= 0 up to rounding).
 fn check_sym_psd(name: &str, m: Mat2) -> Result<Mat2> {
     let m = check_sym(name, m)?;
@@ -455,7 +461,9 @@ mod tests {
     fn eigvals(m: &Mat2) -> (f64, f64) {
         let (tr, det) = (m[0][0] + m[1][1], m[0][0] * m[1][1] - m[0][1] * m[1][0]);
         let disc = (tr * tr / 4.0 - det).max(0.0).sqrt();
-        (tr / 2.0 - disc, tr / 2.0 + disc)
+        // The small eigenvalue from det / large: no cancellation.
+        let large = tr / 2.0 + disc;
+        (det / large, large)
     }
 
     #[test]
@@ -551,8 +559,12 @@ mod tests {
     #[test]
     fn checked_noise_cov_rejects_non_finite_and_overflow() {
         let m = SensingModel::DEFAULT;
-        assert!(matches!(m.checked_noise_cov([f64::NAN, 0.0], [0.0, 0.0]), Err(CoreError::InvalidParameter { name, .. }) if name == "robot"));
-        assert!(matches!(m.checked_noise_cov([0.0, 0.0], [f64::INFINITY, 0.0]), Err(CoreError::InvalidParameter { name, .. }) if name == "target"));
+        assert!(
+            matches!(m.checked_noise_cov([f64::NAN, 0.0], [0.0, 0.0]), Err(CoreError::InvalidParameter { name, .. }) if name == "robot")
+        );
+        assert!(
+            matches!(m.checked_noise_cov([0.0, 0.0], [f64::INFINITY, 0.0]), Err(CoreError::InvalidParameter { name, .. }) if name == "target")
+        );
         assert!(m.checked_noise_cov([0.0, 0.0], [1e200, 0.0]).is_err());
         assert_eq!(m.checked_noise_cov([1.0, 2.0], [3.0, 5.0]).unwrap(), m.noise_cov([1.0, 2.0], [3.0, 5.0]));
     }
@@ -632,9 +644,13 @@ mod tests {
         assert_eq!(name_of(PacketDropKalman::new(nan, good, [0.0; 2], good)), "A");
         let mut kf = PacketDropKalman::new(a, good, [0.0; 2], good).unwrap();
         let before = kf.clone();
-        assert!(matches!(kf.step([0.0; 2], not_pd, true), Err(CoreError::NotPositiveDefinite { name, .. }) if name == "meas_cov"));
+        assert!(
+            matches!(kf.step([0.0; 2], not_pd, true), Err(CoreError::NotPositiveDefinite { name, .. }) if name == "meas_cov")
+        );
         assert!(matches!(kf.step([0.0; 2], not_pd, false), Err(CoreError::NotPositiveDefinite { .. })));
-        assert!(matches!(kf.step([f64::NAN, 0.0], good, true), Err(CoreError::InvalidParameter { name, .. }) if name == "z"));
+        assert!(
+            matches!(kf.step([f64::NAN, 0.0], good, true), Err(CoreError::InvalidParameter { name, .. }) if name == "z")
+        );
         assert_eq!(kf, before);
         // Rounding-level asymmetry is accepted and removed.
         let nearly = [[2.0, 0.3 + 1e-15], [0.3, 1.0]];
@@ -778,16 +794,28 @@ mod tests {
             let a = [[a[0], a[1]], [a[2], a[3]]];
             let sensing = SensingModel { rho, ..SensingModel::DEFAULT };
             let mut kf = PacketDropKalman::new(a, theta, [0.0, 0.0], p0).unwrap();
+            let mut max_cond: f64 = 1.0;
             for ((qx, qy), (zx, zy), received) in steps {
                 let lam = sensing.noise_cov([qx, qy], kf.x());
-                let (_, p) = kf.step([zx, zy], lam, received).unwrap();
+                let before = kf.clone();
+                let Ok((_, p)) = kf.step([zx, zy], lam, received) else {
+                    // Divergence (unstable A, drops) is reported and leaves the filter as it was.
+                    prop_assert_eq!(&kf, &before);
+                    let (l0, l1) = eigvals(&kf.p());
+                    prop_assert!(l1 / l0 > 1e12, "reported divergence at cond(P) = {}", l1 / l0);
+                    break;
+                };
                 prop_assert_eq!(p[0][1], p[1][0]);
                 let j = kf.information();
                 prop_assert_eq!(j[0][1], j[1][0]);
-                let (l0, _) = eigvals(&p);
+                let (l0, l1) = eigvals(&p);
                 prop_assert!(p[0][0] > 0.0 && l0 > 0.0, "P not PD: {:?}", p);
+                // J (Eq. 16) and P (Eq. 15) are separate recursions; an unstable A with drops
+                // makes P ill-conditioned, and inverting it is accurate to cond(P) eps only;
+                // an error made at the worst-conditioned step persists in J afterwards.
+                max_cond = max_cond.max(l1 / l0);
                 let err = max_abs(&sub(&mat_mul(&j, &p), &IDENTITY));
-                prop_assert!(err < 1e-8, "J P - I = {} (P {:?}, J {:?})", err, p, j);
+                prop_assert!(err < 1e-11 * max_cond, "J P - I = {} (P {:?}, J {:?})", err, p, j);
             }
         }
 

@@ -92,7 +92,12 @@ impl PySensingModel {
     }
 
     /// Lambda(robot, target), `(2, 2)` float64 [m^2].
-    fn noise_cov<'py>(&self, py: Python<'py>, robot: Vec2<'py>, target: Vec2<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn noise_cov<'py>(
+        &self,
+        py: Python<'py>,
+        robot: Vec2<'py>,
+        target: Vec2<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let lam = core(self.inner.checked_noise_cov(vec2("robot", &robot)?, vec2("target", &target)?))?;
         Ok(mat2_to_py(py, lam))
     }
@@ -187,6 +192,7 @@ impl PyPacketDropKalman {
     }
 
     /// E{I_x(t+1)} = p_connect Lambda^-1 (Eq. 18), `(2, 2)` [m^-2].
+    #[allow(clippy::unused_self)] // a method in the Python API, although Eq. 18 needs no filter state
     fn expected_innovation<'py>(
         &self,
         py: Python<'py>,
