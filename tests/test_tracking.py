@@ -296,7 +296,7 @@ def test_filter_random_cases_match_exact_arithmetic(seed, n, p_drop):
                 x, P = kf.step(z, lam, received)
             except ca.InvalidStateError:
                 # Divergence is reported only once P is numerically singular (unstable A, drops).
-                assert cond > 1e12
+                assert cond > 1e11
                 return
             max_cond = max(max_cond, cond)
             assert P[0, 1] == P[1, 0]
@@ -381,10 +381,12 @@ def test_pickle_round_trip_continues_bit_identically():
         np.testing.assert_array_equal(kf.information, back.information)
 
 
-def test_setstate_rejects_inconsistent_information():
+@pytest.mark.parametrize("state", [-np.eye(2), np.eye(3), np.array([[1.0, np.nan], [np.nan, 1.0]])])
+def test_setstate_rejects_a_bad_information_matrix(state):
     kf = ca.PacketDropKalman(np.eye(2), np.eye(2), [0.0, 0.0], np.eye(2))
     with pytest.raises(ValueError, match="information"):
-        kf.__setstate__(5.0 * np.eye(2))
+        kf.__setstate__(state)
+    np.testing.assert_array_equal(kf.information, np.eye(2))
 
 
 # ---- bad input -------------------------------------------------------------------------------
@@ -455,6 +457,17 @@ def test_divergence_raises_instead_of_nan():
         for _ in range(1000):
             kf.step([0.0, 0.0], np.eye(2), False)
     assert np.all(np.isfinite(kf.P))
+    # The last accepted state is still a valid filter (it pickles).
+    back = pickle.loads(pickle.dumps(kf))
+    np.testing.assert_array_equal(back.P, kf.P)
+
+
+def test_divergence_of_an_anisotropic_system_keeps_a_picklable_state():
+    kf = ca.PacketDropKalman(np.diag([1.5, 0.2]), 1e-3 * np.eye(2), [1.0, 1.0], np.eye(2))
+    with pytest.raises(ca.InvalidStateError):
+        for _ in range(1000):
+            kf.step([0.0, 0.0], np.eye(2), False)
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(kf)).information, kf.information)
 
 
 @pytest.mark.parametrize(

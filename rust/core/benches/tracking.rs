@@ -18,12 +18,16 @@ fn bench_tracking(c: &mut Criterion) {
     c.bench_function("sensing_noise_cov", |b| {
         b.iter(|| sensing.noise_cov(black_box([4.0, 3.0]), black_box([1.0, 2.0])));
     });
-    for (name, received) in [("kf_step_received", true), ("kf_step_dropped", false)] {
-        c.bench_function(name, |b| {
-            let mut kf = kf0.clone();
-            b.iter(|| kf.step(black_box([1.1, 2.1]), black_box(lam), received).expect("valid step"));
-        });
-    }
+    c.bench_function("kf_step_received", |b| {
+        let mut kf = kf0.clone();
+        b.iter(|| kf.step(black_box([1.1, 2.1]), black_box(lam), true).expect("valid step"));
+    });
+    // Started at x = 0 so that repeated predictions x <- A x stay exactly 0 instead of decaying
+    // into (slow) subnormals; P converges to its stationary value.
+    c.bench_function("kf_step_dropped", |b| {
+        let mut kf = PacketDropKalman::new(a, theta, [0.0, 0.0], kf0.p()).expect("valid filter");
+        b.iter(|| kf.step(black_box([1.1, 2.1]), black_box(lam), false).expect("valid step"));
+    });
     c.bench_function("expected_information", |b| {
         b.iter(|| kf0.expected_information(black_box(lam), black_box(0.7)).expect("valid"));
     });

@@ -147,9 +147,9 @@ impl Default for SensingModel {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TargetModel {
     /// A [-]: the state transition.
-    pub a: Mat2,
+    a: Mat2,
     /// Theta [m^2]: process noise covariance (symmetric positive semi-definite).
-    pub process_cov: Mat2,
+    process_cov: Mat2,
     /// Lower Cholesky factor of Theta (zeta = chol n, n ~ N(0, I)).
     chol: Mat2,
 }
@@ -161,6 +161,16 @@ impl TargetModel {
         check_all_finite("A", &flat(&a))?;
         let process_cov = check_sym_psd("process_cov", process_cov)?;
         Ok(Self { a, process_cov, chol: cholesky_psd(&process_cov) })
+    }
+
+    /// A [-].
+    pub fn a(&self) -> Mat2 {
+        self.a
+    }
+
+    /// Theta [m^2].
+    pub fn process_cov(&self) -> Mat2 {
+        self.process_cov
     }
 
     /// One draw of x(t+1) = A x(t) + zeta(t) [m].
@@ -218,16 +228,12 @@ impl PacketDropKalman {
     }
 
     /// Rebuilds a filter from its full state (as returned by the accessors), e.g. to
-    /// unpickle it: P and J are validated as symmetric positive definite and must be
-    /// inverses of each other up to rounding (1e-6 relative).
+    /// unpickle it. P and J are validated as symmetric positive definite; J is not required
+    /// to equal P^-1, because the two recursions agree only to about cond(P) eps, and an
+    /// error made when P was badly conditioned persists in J.
     pub fn from_state(a: Mat2, process_cov: Mat2, x: Point, p: Mat2, information: Mat2) -> Result<Self> {
         let mut kf = Self::new(a, process_cov, x, p)?;
-        let j = check_spd("information", information)?;
-        let err = max_abs(&sub(&mat_mul(&j, &kf.p), &IDENTITY));
-        if !(err <= 1e-6) {
-            return Err(CoreError::invalid("information", format!("is not the inverse of P (|J P - I| = {err:.3e})")));
-        }
-        kf.j = j;
+        kf.j = check_spd("information", information)?;
         Ok(kf)
     }
 
@@ -276,8 +282,8 @@ impl PacketDropKalman {
     /// arrived, update with `z` = z(t+1) [m] and `meas_cov` = Lambda(t+1) [m^2]. When it was
     /// dropped the update is skipped (x = A x^, P = A P A^T + Theta). `z` and `meas_cov` are
     /// validated in both cases (finite; Lambda symmetric positive definite). On error
-    /// (including a diverged estimate: non-finite P or J) the filter is unchanged. Returns
-    /// (x^(t+1|t+1), P_x(t+1|t+1)).
+    /// (including a diverged estimate: P or J no longer finite and numerically positive
+    /// definite, cond >~ 1e12) the filter is unchanged. Returns (x^(t+1|t+1), P_x(t+1|t+1)).
     pub fn step(&mut self, z: Point, meas_cov: Mat2, received: bool) -> Result<(Point, Mat2)> {
         check_all_finite("z", &z)?;
         let lam = check_spd("meas_cov", meas_cov)?;
@@ -298,7 +304,8 @@ impl PacketDropKalman {
             (x_pred, p_pred, j_pred)
         };
         // An unstable A with many drops lets P grow without bound (and its condition number
-        // with it): report that instead of carrying inf/NaN or an indefinite P forward.
+        // with it): report that instead of carrying inf/NaN or an indefinite P forward. The
+        // test is that of `new`, so every state can be rebuilt (pickled).
         if !(x.iter().all(|v| v.is_finite()) && is_numerically_pd(&p) && is_numerically_pd(&j)) {
             return Err(CoreError::InvalidState(format!(
                 "the estimate diverged: P = {p:?} is no longer finite and numerically positive definite \
@@ -399,16 +406,21 @@ fn check_spd(name: &str, m: Mat2) -> Result<Mat2> {
     if !(m[0][0] > 0.0) {
         return Err(CoreError::not_pd(name, format!("first pivot {} is not positive", m[0][0])));
     }
-    let d2 = m[1][1] - m[0][1] * m[0][1] / m[0][0];
-    if !(d2 > PIVOT_FLOOR * m[1][1].abs()) {
+    if !is_numerically_pd(&m) {
+        let d2 = m[1][1] - m[0][1] * m[0][1] / m[0][0];
         return Err(CoreError::not_pd(name, format!("second pivot {d2:.3e} is not positive (singular?)")));
     }
     Ok(m)
 }
 
-/// Finite with positive pivots: the test applied to each new P and J.
+/// Finite with positive 2x2 Cholesky pivots, the second above the relative floor
+/// [`PIVOT_FLOOR`] of [`crate::linalg`] (so cond(m) < ~1 / PIVOT_FLOOR). The test of
+/// [`check_spd`], applied also to each new P and J, so that every filter state passes
+/// [`PacketDropKalman::new`] again (pickling).
 fn is_numerically_pd(m: &Mat2) -> bool {
-    flat(m).iter().all(|v| v.is_finite()) && m[0][0] > 0.0 && m[0][0] * m[1][1] - m[0][1] * m[1][0] > 0.0
+    flat(m).iter().all(|v| v.is_finite())
+        && m[0][0] > 0.0
+        && m[1][1] - m[0][1] * m[1][0] / m[0][0] > PIVOT_FLOOR * m[1][1].abs()
 }
 
 /// Symmetric positive semi-definite (diagonal >= 0, det >= 0 up to rounding).
@@ -433,9 +445,9 @@ fn cholesky_psd(m: &Mat2) -> Mat2 {
 /// Inverse of a symmetric matrix known to be positive definite (closed form, exactly
 /// symmetric output).
 fn inv_sym_unchecked(m: &Mat2) -> Mat2 {
-    let det = m[0][0] * m[1][1] - m[0][1] * m[0][1];
-    let o = -m[0][1] / det;
-    [[m[1][1] / det, o], [o, m[0][0] / det]]
+    let r = 1.0 / (m[0][0] * m[1][1] - m[0][1] * m[0][1]);
+    let o = -m[0][1] * r;
+    [[m[1][1] * r, o], [o, m[0][0] * r]]
 }
 
 /// Inverse of a validated SPD matrix; fails if the determinant under- or overflows.
@@ -675,12 +687,13 @@ mod tests {
     }
 
     #[test]
-    fn from_state_round_trips_and_checks_consistency() {
+    fn from_state_round_trips_and_checks_information() {
         let mut kf = example_kf();
         kf.step([1.0, 1.0], [[0.3, 0.0], [0.0, 0.4]], true).unwrap();
         let back = PacketDropKalman::from_state(kf.a(), kf.process_cov(), kf.x(), kf.p(), kf.information()).unwrap();
         assert_eq!(back, kf);
-        assert!(PacketDropKalman::from_state(kf.a(), kf.process_cov(), kf.x(), kf.p(), IDENTITY).is_err());
+        let bad = PacketDropKalman::from_state(kf.a(), kf.process_cov(), kf.x(), kf.p(), scale(&IDENTITY, -1.0));
+        assert!(matches!(bad, Err(CoreError::NotPositiveDefinite { name, .. }) if name == "information"));
     }
 
     #[test]
@@ -801,8 +814,16 @@ mod tests {
                 let Ok((_, p)) = kf.step([zx, zy], lam, received) else {
                     // Divergence (unstable A, drops) is reported and leaves the filter as it was.
                     prop_assert_eq!(&kf, &before);
-                    let (l0, l1) = eigvals(&kf.p());
-                    prop_assert!(l1 / l0 > 1e12, "reported divergence at cond(P) = {}", l1 / l0);
+                    // Only once the new P (textbook form) is numerically singular.
+                    let (_, p_pred) = before.predict();
+                    let p_new = if received {
+                        let k = mat_mul(&p_pred, &inv_sym_unchecked(&add(&p_pred, &lam)));
+                        sub(&p_pred, &mat_mul(&k, &p_pred))
+                    } else {
+                        p_pred
+                    };
+                    let (l0, l1) = eigvals(&p_new);
+                    prop_assert!(!(l0 > 0.0) || l1 / l0 > 1e11, "reported divergence at cond(P) = {}", l1 / l0);
                     break;
                 };
                 prop_assert_eq!(p[0][1], p[1][0]);
