@@ -10,6 +10,7 @@ mod convert;
 mod error;
 mod estimation;
 mod geometry;
+mod tracking;
 
 use pyo3::prelude::*;
 
@@ -20,5 +21,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     error::register(m)?;
     geometry::register(m)?;
     estimation::register(m)?;
+    tracking::register(m)?;
     Ok(())
 }
