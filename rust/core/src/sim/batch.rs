@@ -50,12 +50,15 @@ impl BatchSim {
         if num_threads == Some(0) {
             return Err(CoreError::invalid("num_threads", "must be >= 1 (or None for one per core)"));
         }
-        let sims = (0..num_envs).map(|_| Sim::new(scenario.clone())).collect::<Result<Vec<_>>>()?;
+        let first = Sim::new(scenario)?;
+        let max_episode_steps = first.scenario().max_episode_steps;
+        let mut sims: Vec<Sim> = (1..num_envs).map(|_| first.replicate()).collect();
+        sims.insert(0, first);
         let pool = ThreadPoolBuilder::new()
             .num_threads(num_threads.unwrap_or(0))
             .build()
             .map_err(|e| CoreError::InvalidState(format!("cannot start the thread pool: {e}")))?;
-        Ok(Self { max_episode_steps: scenario.max_episode_steps, sims, pool })
+        Ok(Self { max_episode_steps, sims, pool })
     }
 
     /// Number of sub-environments.

@@ -38,7 +38,9 @@ use rand::rngs::ChaCha8Rng;
 pub use batch::{BatchSim, BatchStep};
 pub use scenario::{ActionType, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
 
-use crate::channel::{ChannelMap, MIN_BS_DISTANCE_M, simulate};
+use std::sync::Arc;
+
+use crate::channel::{ChannelMap, ChannelSimulator, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, Workspace, dist};
 use crate::planning::{self, Objective, PlanContext, PlannerConfig};
@@ -196,8 +198,18 @@ pub struct Sim {
     sensing: SensingModel,
     target_model: TargetModel,
     planner: PlannerConfig,
-    user_truth: Option<ChannelMap>,
+    /// Where each episode's ground truth comes from (shared by the sims of a batch).
+    truth_source: Arc<TruthSource>,
     ep: Option<Episode>,
+}
+
+/// The ground truth of an episode: simulated from the seed, or the user's map.
+#[derive(Debug)]
+enum TruthSource {
+    /// The channel simulator, set up once (path loss, shadowing embedding).
+    Simulated(ChannelSimulator),
+    /// A user-supplied map (measured, ray-traced ...), the same every episode.
+    User(ChannelMap),
 }
 
 /// P(N(mean, var) >= T); the step function when var = 0 (as the predictor's).
@@ -239,15 +251,15 @@ impl Sim {
             refine: scenario.planner_refine,
         }
         .validated()?;
-        let user_truth = match &scenario.truth {
-            Some(t) => Some(ChannelMap::from_snr_db(&truth_ws, scenario.base_station, t.snr_db.clone()).map_err(
-                |e| match e {
+        let truth_source = Arc::new(match &scenario.truth {
+            Some(t) => TruthSource::User(
+                ChannelMap::from_snr_db(&truth_ws, scenario.base_station, t.snr_db.clone()).map_err(|e| match e {
                     CoreError::InvalidParameter { reason, .. } => CoreError::invalid("truth_snr_db", reason),
                     e => e,
-                },
-            )?),
-            None => None,
-        };
+                })?,
+            ),
+            None => TruthSource::Simulated(ChannelSimulator::new(&truth_ws, scenario.base_station, &scenario.channel)?),
+        });
         Ok(Self {
             sensing: scenario.sensing(),
             scenario,
@@ -259,9 +271,27 @@ impl Sim {
             free_truth_cells,
             target_model,
             planner,
-            user_truth,
+            truth_source,
             ep: None,
         })
+    }
+
+    /// A fresh simulator of the same scenario (no episode), sharing the truth source.
+    pub(crate) fn replicate(&self) -> Self {
+        Self {
+            scenario: self.scenario.clone(),
+            truth_ws: self.truth_ws.clone(),
+            belief_ws: self.belief_ws.clone(),
+            belief_points: self.belief_points.clone(),
+            free_belief: self.free_belief.clone(),
+            n_free_belief: self.n_free_belief,
+            free_truth_cells: self.free_truth_cells.clone(),
+            sensing: self.sensing,
+            target_model: self.target_model,
+            planner: self.planner,
+            truth_source: Arc::clone(&self.truth_source),
+            ep: None,
+        }
     }
 
     /// The (validated) scenario.
@@ -292,9 +322,9 @@ impl Sim {
     /// measurements, predictor fit, robot start, target and filter.
     pub fn reset(&mut self, seed: u64) -> Result<(Observation, Info)> {
         let s = &self.scenario;
-        let truth = match &self.user_truth {
-            Some(t) => t.clone(),
-            None => simulate(&self.truth_ws, s.base_station, &s.channel, seed)?,
+        let truth = match self.truth_source.as_ref() {
+            TruthSource::User(t) => t.clone(),
+            TruthSource::Simulated(sim) => sim.sample(seed),
         };
         let snr = truth.snr_db();
         // Prior: n distinct free truth cells (partial Fisher-Yates).
