@@ -19,6 +19,12 @@ from commaware.sb3 import SB3VecEnv, make_sb3_vec_env  # noqa: E402
 IDS = list(commaware.ENV_IDS)
 
 
+# SB3's three advisories on a 3-D Box that "seems to be an image" (uint8 in [0, 255], >= 36 x 36 for its
+# CNN): the maps are float predictions by design (SB3's MultiInputPolicy flattens them; a custom
+# extractor can read them as channels). Only these messages are ignored; every other warning is an error.
+@pytest.mark.filterwarnings("ignore:It seems that your observation maps is an image:UserWarning")
+@pytest.mark.filterwarnings("ignore:It seems that your observation space maps is an image:UserWarning")
+@pytest.mark.filterwarnings("ignore:The minimal resolution for an image is 36x36:UserWarning")
 @pytest.mark.parametrize("env_id", IDS)
 @pytest.mark.parametrize("action_type", ["continuous", "discrete"])
 def test_sb3_check_env(env_id, action_type):
