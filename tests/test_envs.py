@@ -7,14 +7,13 @@ import pickle
 import subprocess
 import sys
 
+import commaware
+import commaware.envs
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-
-import commaware
-import commaware.envs
 from commaware import scenarios
+from gymnasium.utils.env_checker import check_env
 
 IDS = list(commaware.ENV_IDS)
 ACTION_TYPES = ["continuous", "discrete"]
@@ -314,11 +313,11 @@ def test_a_user_supplied_snr_map_is_the_ground_truth():
         map_shape=(8, 8),
         prior_fraction=0.02,
     )
-    obs, info = env.reset(seed=0)
+    env.reset(seed=0)
     state = env.unwrapped.render_state()
     np.testing.assert_array_equal(state["truth_snr_db"], truth)
     for _ in range(10):
-        obs, _, _, _, info = env.step(env.action_space.sample())
+        _, _, _, _, info = env.step(env.action_space.sample())
         cell = (np.array(env.unwrapped.render_state()["trajectory"][-1]) / 0.5).astype(int)
         assert info["received"] == (truth[cell[1], cell[0]] >= -55.0)
     with pytest.raises(ValueError, match="truth_snr_db"):

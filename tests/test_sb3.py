@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
+import commaware
 import gymnasium as gym
 import numpy as np
 import pytest
 
-import commaware
 from tests.test_envs import SMALL, make_small_tracking
 
 sb3 = pytest.importorskip("stable_baselines3")
 
+from commaware.sb3 import SB3VecEnv, make_sb3_vec_env  # noqa: E402
 from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
 from stable_baselines3.common.vec_env import SubprocVecEnv  # noqa: E402
-
-from commaware.sb3 import SB3VecEnv, make_sb3_vec_env  # noqa: E402
 
 IDS = list(commaware.ENV_IDS)
 
@@ -72,7 +71,7 @@ def test_subproc_vec_env_with_spawn():
         venv.seed(0)
         obs = venv.reset()
         assert obs["maps"].shape == (2, 5, 8, 8)
-        obs, rewards, dones, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        obs, rewards, _, _ = venv.step(np.zeros((2, 2), dtype=np.float32))
         assert rewards.shape == (2,)
     finally:
         venv.close()

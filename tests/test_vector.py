@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import pickle
 
+import commaware
 import gymnasium as gym
 import numpy as np
 import pytest
+from commaware.vector import _NativeVectorEnv
 from gymnasium.vector import AutoresetMode
 
-import commaware
-from commaware.vector import _NativeVectorEnv
 from tests.test_envs import INFO_KEYS, SMALL
 
 IDS = list(commaware.ENV_IDS)
@@ -51,10 +51,10 @@ def assert_equal_trees(a, b):
             assert_equal_trees(a[k], b[k])
     elif isinstance(a, (tuple, list)):
         assert len(a) == len(b)
-        for x, y in zip(a, b):
+        for x, y in zip(a, b, strict=True):
             assert_equal_trees(x, y)
     elif isinstance(a, np.ndarray) and a.dtype == object:
-        for x, y in zip(a, b):
+        for x, y in zip(a, b, strict=True):
             assert_equal_trees(x, y)
     else:
         np.testing.assert_array_equal(a, b)

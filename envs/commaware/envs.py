@@ -22,10 +22,7 @@ RENDER_FPS = 10
 def observation_space(sim: _core.Sim | _core.BatchSim) -> spaces.Dict:
     """The single-env observation space: float32 Boxes with the bounds the Rust core clips to."""
     return spaces.Dict(
-        {
-            key: spaces.Box(low=low, high=high, dtype=np.float32)
-            for key, (low, high) in sim.observation_bounds().items()
-        }
+        {key: spaces.Box(low=low, high=high, dtype=np.float32) for key, (low, high) in sim.observation_bounds().items()}
     )
 
 
@@ -231,7 +228,7 @@ class TargetTrackingEnv(_CommAwareEnv):
 
     | key | shape | entry | bounds |
     |-----|-------|-------|--------|
-    | maps | (5, H, W) | predicted SNR, std, connection probability, free space, measured cells | see ChannelLearningEnv |
+    | maps | (5, H, W) | predicted SNR, std, connection probability, free space, measured | as ChannelLearningEnv |
     | robot | (2,) | position, 2 (q - lo) / (hi - lo) - 1 | [-1, 1] |
     | target[0:2] | (2,) | x^(t+1|t), normalised like the robot | [-3, 3] |
     | target[2:4] | (2,) | sqrt(P_xx), sqrt(P_yy) divided by the half extent of W | [0, 3] |

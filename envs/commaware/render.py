@@ -65,9 +65,7 @@ class Renderer:
             im = ax.imshow(img, origin="lower", extent=extent, cmap=cmap, vmin=lo, vmax=hi, interpolation="nearest")
             fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
             if i < 2 and np.min(img) < t < np.max(img):
-                ax.contour(
-                    img, levels=[t], colors="white", linewidths=1.0, origin="lower", extent=extent
-                )
+                ax.contour(img, levels=[t], colors="white", linewidths=1.0, origin="lower", extent=extent)
             for x0, y0, x1, y1 in s["obstacles"]:
                 ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="0.3", edgecolor="k", hatch="//"))
             traj = s["trajectory"]

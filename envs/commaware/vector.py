@@ -113,9 +113,7 @@ class _NativeVectorEnv(VectorEnv):
         obs, info = self._batch.reset(first)
         return obs, self._infos(info)
 
-    def step(
-        self, actions: Any
-    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    def step(self, actions: Any) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Steps every sub-env (in parallel, GIL released); ended ones reset in the same call."""
         obs, rewards, terminated, truncated, info, finals = self._batch.step(actions, self._next_seeds)
         infos = self._infos(info)

@@ -15,7 +15,7 @@ fn to_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
     if v.is_none() {
         return Ok(Value::None);
     }
-    if v.is_instance_of::<PyBool>() || v.get_type().name()?.to_string() == "bool" {
+    if v.is_instance_of::<PyBool>() || v.get_type().name()? == "bool" {
         return Ok(Value::Bool(v.extract()?));
     }
     if v.is_instance_of::<PyString>() {
@@ -143,7 +143,6 @@ impl PyScenario {
     }
 }
 
-
 // ---- Sim and BatchSim ----
 
 /// `numpy.asarray(obj)` with its dtype kind (b'f', b'i', ...).
@@ -177,7 +176,10 @@ fn actions(name: &str, obj: &Bound<'_, PyAny>, discrete: bool, n: Option<usize>)
             Some(n) => shape == [n],
         };
         if !matches!(kind, b'i' | b'u') {
-            return Err(invalid(name, format!("must be an integer (action_type=\"discrete\"), got dtype {}", a.dtype())));
+            return Err(invalid(
+                name,
+                format!("must be an integer (action_type=\"discrete\"), got dtype {}", a.dtype()),
+            ));
         }
         if !ok_shape {
             let want = n.map_or("()".to_owned(), |n| format!("({n},)"));
@@ -263,13 +265,13 @@ fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
 
 fn bounds_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (name, shape, lo, hi) in sim.observation_bounds() {
-        d.set_item(name, (f32_array(py, shape.clone(), lo)?, f32_array(py, shape, hi)?))?;
+    for b in sim.observation_bounds() {
+        d.set_item(b.name, (f32_array(py, b.shape.clone(), b.low)?, f32_array(py, b.shape, b.high)?))?;
     }
     Ok(d)
 }
 
-fn action_to_py<'py>(py: Python<'py>, a: Action) -> PyResult<Bound<'py, PyAny>> {
+fn action_to_py(py: Python<'_>, a: Action) -> PyResult<Bound<'_, PyAny>> {
     Ok(match a {
         Action::Continuous(u) => PyArray1::from_vec(py, vec![u[0] as f32, u[1] as f32]).into_any(),
         Action::Discrete(i) => i.into_pyobject(py)?.into_any(),
@@ -306,7 +308,10 @@ fn render_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> 
 fn seeds(name: &str, obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<u64>> {
     let (a, kind) = as_array(name, obj)?;
     if !matches!(kind, b'i' | b'u') || a.shape() != [n] {
-        return Err(invalid(name, format!("must be {n} non-negative integers, got shape {:?} dtype {}", a.shape(), a.dtype())));
+        return Err(invalid(
+            name,
+            format!("must be {n} non-negative integers, got shape {:?} dtype {}", a.shape(), a.dtype()),
+        ));
     }
     let f = a.call_method1("astype", ("uint64",))?;
     let f = f.cast::<PyArrayDyn<u64>>()?.readonly();
@@ -398,7 +403,10 @@ impl PyBatchSim {
     #[new]
     #[pyo3(signature = (scenario, num_envs, num_threads = None))]
     fn new(scenario: &PyScenario, num_envs: usize, num_threads: Option<usize>) -> PyResult<Self> {
-        Ok(Self { inner: core(BatchSim::new(scenario.inner.clone(), num_envs, num_threads))?, scenario: scenario.inner.clone() })
+        Ok(Self {
+            inner: core(BatchSim::new(scenario.inner.clone(), num_envs, num_threads))?,
+            scenario: scenario.inner.clone(),
+        })
     }
 
     /// Number of sub-environments.
@@ -414,7 +422,11 @@ impl PyBatchSim {
     }
 
     /// Resets sub-env i with `seeds[i]`; returns batched `(obs, infos)`.
-    fn reset<'py>(&mut self, py: Python<'py>, seeds: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
         let s = self::seeds("seeds", seeds, self.inner.num_envs())?;
         let batch = &mut self.inner;
         let out = core(py.detach(|| batch.reset(&s)))?;
@@ -426,7 +438,12 @@ impl PyBatchSim {
     /// Steps every sub-env; those reaching `max_episode_steps` reset with `next_seeds[i]`.
     /// Returns `(obs, rewards, terminated, truncated, infos, finals)`, `finals` a list of
     /// `(i, last_obs, last_info)` of the episodes that ended.
-    fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>, next_seeds: &Bound<'py, PyAny>) -> PyResult<PyBatchOut<'py>> {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        next_seeds: &Bound<'py, PyAny>,
+    ) -> PyResult<PyBatchOut<'py>> {
         let n = self.inner.num_envs();
         let discrete = self.scenario.action_type == ActionType::Discrete;
         let a = self::actions("actions", actions, discrete, Some(n))?;
@@ -455,7 +472,13 @@ impl PyBatchSim {
 
     /// The greedy planner's action of sub-env `index`.
     #[pyo3(signature = (index, objective, gamma = None))]
-    fn planner_action<'py>(&self, py: Python<'py>, index: usize, objective: &str, gamma: Option<f64>) -> PyResult<Bound<'py, PyAny>> {
+    fn planner_action<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+        objective: &str,
+        gamma: Option<f64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let sim = core(self.inner.sim(index))?;
         let a = core(py.detach(|| sim.planner_action(objective, gamma)))?;
         action_to_py(py, a)

@@ -58,7 +58,7 @@ impl BatchSim {
             .num_threads(num_threads.unwrap_or(0))
             .build()
             .map_err(|e| CoreError::InvalidState(format!("cannot start the thread pool: {e}")))?;
-        Ok(Self { max_episode_steps, sims, pool })
+        Ok(Self { sims, pool, max_episode_steps })
     }
 
     /// Number of sub-environments.

@@ -84,6 +84,19 @@ pub struct Observation {
     pub target: Option<[f32; TARGET_LEN]>,
 }
 
+/// Shape and bounds of one observation entry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObsBounds {
+    /// Key in the observation Dict.
+    pub name: &'static str,
+    /// Shape.
+    pub shape: Vec<usize>,
+    /// Lower bounds, row-major.
+    pub low: Vec<f32>,
+    /// Upper bounds, row-major.
+    pub high: Vec<f32>,
+}
+
 /// Diagnostics of one step (the same fields every step and at reset).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Info {
@@ -355,13 +368,11 @@ impl Sim {
                 measured_belief[b] = true;
             }
         }
-        let robot = match s.robot_start {
-            Some(p) => p,
-            None => {
-                let c =
-                    self.free_truth_cells[stream(seed, Stream::Episode).random_range(0..self.free_truth_cells.len())];
-                self.truth_ws.cell_center(c)
-            }
+        let robot = if let Some(p) = s.robot_start {
+            p
+        } else {
+            let n = self.free_truth_cells.len();
+            self.truth_ws.cell_center(self.free_truth_cells[stream(seed, Stream::Episode).random_range(0..n)])
         };
         let (a, theta, p0) = s.target_matrices();
         let mut target_rng = stream(seed, Stream::Target);
@@ -585,26 +596,25 @@ impl Sim {
         Ok((Observation { maps, robot, target }, stats))
     }
 
-    /// (name, shape, low, high) of each observation entry, in the order of the Dict.
-    pub fn observation_bounds(&self) -> Vec<(&'static str, Vec<usize>, Vec<f32>, Vec<f32>)> {
+    /// The shape and bounds of each observation entry, in the order of the Dict.
+    pub fn observation_bounds(&self) -> Vec<ObsBounds> {
         let (h, w) = self.scenario.map_shape;
         let per = |v: [f32; N_MAPS]| v.iter().flat_map(|x| std::iter::repeat_n(*x, h * w)).collect::<Vec<f32>>();
-        let mut out = vec![
-            (
-                "maps",
-                vec![N_MAPS, h, w],
-                per([-SNR_CLIP, 0.0, 0.0, 0.0, 0.0]),
-                per([SNR_CLIP, STD_CLIP, 1.0, 1.0, 1.0]),
-            ),
-            ("robot", vec![2], vec![-1.0; 2], vec![1.0; 2]),
-        ];
+        let maps = ObsBounds {
+            name: "maps",
+            shape: vec![N_MAPS, h, w],
+            low: per([-SNR_CLIP, 0.0, 0.0, 0.0, 0.0]),
+            high: per([SNR_CLIP, STD_CLIP, 1.0, 1.0, 1.0]),
+        };
+        let robot = ObsBounds { name: "robot", shape: vec![2], low: vec![-1.0; 2], high: vec![1.0; 2] };
+        let mut out = vec![maps, robot];
         if self.scenario.task.has_target() {
-            out.push((
-                "target",
-                vec![TARGET_LEN],
-                vec![-TARGET_POS_CLIP, -TARGET_POS_CLIP, 0.0, 0.0, -1.0],
-                vec![TARGET_POS_CLIP, TARGET_POS_CLIP, TARGET_STD_CLIP, TARGET_STD_CLIP, 1.0],
-            ));
+            out.push(ObsBounds {
+                name: "target",
+                shape: vec![TARGET_LEN],
+                low: vec![-TARGET_POS_CLIP, -TARGET_POS_CLIP, 0.0, 0.0, -1.0],
+                high: vec![TARGET_POS_CLIP, TARGET_POS_CLIP, TARGET_STD_CLIP, TARGET_STD_CLIP, 1.0],
+            });
         }
         out
     }

@@ -309,6 +309,7 @@ pub struct TruthMap {
 /// Every parameter of an environment. Fields are public plain data; build one with
 /// [`Scenario::preset`] + [`Scenario::with_overrides`] and use it only after [`Scenario::validated`].
 #[derive(Debug, Clone, PartialEq)]
+#[allow(clippy::struct_excessive_bools)] // independent switches of a config, not states
 pub struct Scenario {
     /// Which environment (reward, observation).
     pub task: Task,
@@ -590,25 +591,24 @@ impl Scenario {
             "target_p0" => self.target_p0 = v.fixed::<4>(key)?,
             "reward_mode" => self.reward_mode = RewardMode::from_name(v.string(key)?)?,
             "gamma" => self.gamma = v.float(key)?,
-            "gamma_schedule" => self.gamma_schedule = v.string(key)?.to_owned(),
+            "gamma_schedule" => v.string(key)?.clone_into(&mut self.gamma_schedule),
             "gamma_decay" => self.gamma_decay = v.float(key)?,
             "gamma_final" => self.gamma_final = v.float(key)?,
             "gamma_switch" => self.gamma_switch = v.count(key)?,
             "robot_start" => self.robot_start = v.opt_point(key)?,
             "truth_snr_db" => {
-                self.truth = match v {
-                    Value::None => None,
-                    _ => {
-                        let (shape, data) = v.floats(key)?;
-                        let &[ny, nx] = shape.as_slice() else {
-                            return Err(CoreError::invalid(
-                                key,
-                                format!("must be a 2-D array (ny, nx), got shape {shape:?}"),
-                            ));
-                        };
-                        Some(TruthMap { ny, nx, snr_db: data })
-                    }
-                }
+                self.truth = if *v == Value::None {
+                    None
+                } else {
+                    let (shape, data) = v.floats(key)?;
+                    let &[ny, nx] = shape.as_slice() else {
+                        return Err(CoreError::invalid(
+                            key,
+                            format!("must be a 2-D array (ny, nx), got shape {shape:?}"),
+                        ));
+                    };
+                    Some(TruthMap { ny, nx, snr_db: data })
+                };
             }
             "planner_headings" => self.planner_headings = v.count(key)?,
             "planner_radii" => self.planner_radii = v.count(key)?,

@@ -58,10 +58,10 @@ fn observations_stay_in_their_bounds() {
             for st in rollout(&mut sim, seed, 30) {
                 let parts: [(&str, &[f32]); 3] =
                     [("maps", &st.obs.maps), ("robot", &st.obs.robot), ("target", st.obs.target.as_ref().unwrap())];
-                for ((name, values), (bname, shape, lo, hi)) in parts.iter().zip(&bounds) {
-                    assert_eq!(name, bname);
-                    assert_eq!(values.len(), shape.iter().product::<usize>());
-                    for ((v, l), h) in values.iter().zip(lo).zip(hi) {
+                for ((name, values), b) in parts.iter().zip(&bounds) {
+                    assert_eq!(*name, b.name);
+                    assert_eq!(values.len(), b.shape.iter().product::<usize>());
+                    for ((v, l), h) in values.iter().zip(&b.low).zip(&b.high) {
                         assert!(v.is_finite() && l <= v && v <= h, "{name}: {v} not in [{l}, {h}]");
                     }
                 }
