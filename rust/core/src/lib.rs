@@ -9,6 +9,7 @@
 //! | [`error`] | typed errors |
 //! | [`geometry`] | Sec. II: workspace W, obstacles O, free space W_f, grids |
 //! | [`rng`] | deterministic ChaCha8 streams derived from one seed |
+//! | [`special`] | digamma, trigamma, E1, I0: multipath statistics |
 //! | [`channel`] | Eq. 1-2: path loss, shadowing, multipath, the simulator |
 //! | [`estimation`] | Eq. 3-6: theta, alpha, beta, base-station position |
 //! | [`prediction`] | Eq. 7-11: the incremental kriging predictor |
@@ -25,6 +26,7 @@ pub mod planning;
 pub mod prediction;
 pub mod rng;
 pub mod sim;
+pub mod special;
 pub mod tracking;
 
 pub use error::{CoreError, Result};
