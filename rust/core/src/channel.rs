@@ -84,8 +84,13 @@ pub struct ChannelParams {
 impl ChannelParams {
     /// The paper's learning scenario (Sec. III-A): theta = [-12.89, 3.0], alpha = 4 dB^2,
     /// beta = 10 m, Rician K = 5.
-    pub const DEFAULT: Self =
-        Self { k_db: -12.89, n_pl: 3.0, alpha_db2: 4.0, beta_m: 10.0, fading: Fading::Rician { k: Fading::DEFAULT_RICIAN_K } };
+    pub const DEFAULT: Self = Self {
+        k_db: -12.89,
+        n_pl: 3.0,
+        alpha_db2: 4.0,
+        beta_m: 10.0,
+        fading: Fading::Rician { k: Fading::DEFAULT_RICIAN_K },
+    };
 
     /// Checks every field; constructors call this so invalid parameters never reach an algorithm.
     pub fn validated(self) -> Result<Self> {
@@ -95,6 +100,28 @@ impl ChannelParams {
         check_positive("beta", self.beta_m)?;
         self.fading.validated()?;
         Ok(self)
+    }
+
+    /// The parameters with each `None` taken from [`ChannelParams::DEFAULT`] and the fading
+    /// from [`Fading::from_name`], validated (the Python constructor).
+    pub fn from_options(
+        k_db: Option<f64>,
+        n_pl: Option<f64>,
+        alpha_db2: Option<f64>,
+        beta_m: Option<f64>,
+        fading: Option<&str>,
+        rician_k: Option<f64>,
+        nakagami_m: Option<f64>,
+    ) -> Result<Self> {
+        let d = Self::DEFAULT;
+        Self {
+            k_db: k_db.unwrap_or(d.k_db),
+            n_pl: n_pl.unwrap_or(d.n_pl),
+            alpha_db2: alpha_db2.unwrap_or(d.alpha_db2),
+            beta_m: beta_m.unwrap_or(d.beta_m),
+            fading: Fading::from_name(fading, rician_k, nakagami_m)?,
+        }
+        .validated()
     }
 
     /// theta = [K_dB, n_pl].
@@ -284,11 +311,7 @@ fn rician_ln_variance(k: f64) -> f64 {
     if !(k >= 0.0) || k.is_infinite() {
         return f64::NAN;
     }
-    if k > RICIAN_ASYMPTOTIC_K {
-        rician_ln_variance_asymptotic(k)
-    } else {
-        rician_ln_moments_poisson(k).1
-    }
+    if k > RICIAN_ASYMPTOTIC_K { rician_ln_variance_asymptotic(k) } else { rician_ln_moments_poisson(k).1 }
 }
 
 /// (E{ln Y}, Var{ln Y}) of unit-mean Rician power Y by the Poisson mixture:
@@ -540,19 +563,22 @@ fn fft2(
     t
 }
 
-/// Smallest 2^a 3^b 5^c >= n (n >= 1).
+/// Smallest 2^a 3^b 5^c >= n (n >= 1); there is one below 2n (a power of two).
 fn next_smooth(n: usize) -> usize {
-    (n.max(1)..)
-        .find(|&m| {
-            let mut r = m;
-            for p in [2, 3, 5] {
-                while r % p == 0 {
-                    r /= p;
-                }
+    let is_smooth = |m: usize| {
+        let mut r = m;
+        for p in [2, 3, 5] {
+            while r % p == 0 {
+                r /= p;
             }
-            r == 1
-        })
-        .expect("5-smooth numbers are unbounded")
+        }
+        r == 1
+    };
+    let mut m = n.max(1);
+    while !is_smooth(m) {
+        m += 1;
+    }
+    m
 }
 
 /// Shadowing field xi on `ws`'s grid [dB], flat x-fastest order, exactly exponentially
@@ -673,23 +699,68 @@ fn check_point(name: &str, p: Point) -> Result<()> {
 /// The ground truth (Eq. 1): at every cell centre q, path loss K_dB - 10 n_pl log10 ||q - q_b||
 /// (distance floored at [`path_loss_floor_m`]), plus shadowing xi (Eq. 2, exact, from
 /// `rng::stream(seed, Stream::Field)`), plus i.i.d. multipath omega (from `Stream::Multipath`).
-/// The base station may lie outside the workspace.
+/// The base station may lie outside the workspace. Same as
+/// `ChannelSimulator::new(ws, base_station, params)?.sample(seed)`.
 pub fn simulate(ws: &Workspace, base_station: Point, params: &ChannelParams, seed: u64) -> Result<ChannelMap> {
-    let params = params.validated()?;
-    check_point("base_station", base_station)?;
-    let floor = path_loss_floor_m(ws);
-    let path_loss_db: Vec<f64> = (0..ws.n_cells())
-        .map(|i| {
-            let d = dist(ws.cell_center(i), base_station).max(floor);
-            // Same expression as `path_loss_db` (h(q)^T theta), so values agree bit for bit.
-            params.k_db + (-10.0 * d.log10()) * params.n_pl
-        })
-        .collect();
-    let shadowing_db = ShadowingSampler::new(ws, params.alpha_db2, params.beta_m)?
-        .sample(&mut rng::stream(seed, Stream::Field));
-    let multipath_db = sample_multipath(params.fading, ws.n_cells(), &mut rng::stream(seed, Stream::Multipath));
-    let snr_db = path_loss_db.iter().zip(&shadowing_db).zip(&multipath_db).map(|((p, s), m)| p + s + m).collect();
-    Ok(ChannelMap { workspace: ws.clone(), base_station, path_loss_db, shadowing_db, multipath_db, snr_db })
+    Ok(ChannelSimulator::new(ws, base_station, params)?.sample(seed))
+}
+
+/// [`simulate`] for one configuration set up once: the path loss and the shadowing embedding
+/// are computed by [`ChannelSimulator::new`], so each [`ChannelSimulator::sample`] (e.g. one
+/// per episode reset) only draws xi and omega.
+#[derive(Debug)]
+pub struct ChannelSimulator {
+    workspace: Workspace,
+    base_station: Point,
+    params: ChannelParams,
+    path_loss_db: Vec<f64>,
+    shadowing: ShadowingSampler,
+}
+
+impl ChannelSimulator {
+    /// Validates the inputs and sets up the path loss and the shadowing sampler.
+    pub fn new(ws: &Workspace, base_station: Point, params: &ChannelParams) -> Result<Self> {
+        let params = params.validated()?;
+        check_point("base_station", base_station)?;
+        let floor = path_loss_floor_m(ws);
+        let path_loss_db = (0..ws.n_cells())
+            .map(|i| {
+                let d = dist(ws.cell_center(i), base_station).max(floor);
+                // Same expression as `path_loss_db` (h(q)^T theta), so values agree bit for bit.
+                params.k_db + (-10.0 * d.log10()) * params.n_pl
+            })
+            .collect();
+        let shadowing = ShadowingSampler::new(ws, params.alpha_db2, params.beta_m)?;
+        Ok(Self { workspace: ws.clone(), base_station, params, path_loss_db, shadowing })
+    }
+
+    /// The (validated) parameters.
+    pub fn params(&self) -> &ChannelParams {
+        &self.params
+    }
+
+    /// The workspace and grid.
+    pub fn workspace(&self) -> &Workspace {
+        &self.workspace
+    }
+
+    /// The map for `seed`: xi from `rng::stream(seed, Stream::Field)`, omega from
+    /// `rng::stream(seed, Stream::Multipath)`.
+    pub fn sample(&self, seed: u64) -> ChannelMap {
+        let shadowing_db = self.shadowing.sample(&mut rng::stream(seed, Stream::Field));
+        let multipath_db =
+            sample_multipath(self.params.fading, self.workspace.n_cells(), &mut rng::stream(seed, Stream::Multipath));
+        let snr_db =
+            self.path_loss_db.iter().zip(&shadowing_db).zip(&multipath_db).map(|((p, s), m)| p + s + m).collect();
+        ChannelMap {
+            workspace: self.workspace.clone(),
+            base_station: self.base_station,
+            path_loss_db: self.path_loss_db.clone(),
+            shadowing_db,
+            multipath_db,
+            snr_db,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -707,9 +778,8 @@ mod tests {
         let mut acc = 0.0;
         for ky in 0..s.my {
             for kx in 0..s.mx {
-                let phase = 2.0
-                    * std::f64::consts::PI
-                    * ((kx * lx) as f64 / s.mx as f64 + (ky * ly) as f64 / s.my as f64);
+                let phase =
+                    2.0 * std::f64::consts::PI * ((kx * lx) as f64 / s.mx as f64 + (ky * ly) as f64 / s.my as f64);
                 acc += s.scale[ky * s.mx + kx].powi(2) * phase.cos();
             }
         }
@@ -825,7 +895,13 @@ mod tests {
         (0..=n)
             .map(|i| {
                 let t = a + f64::from(i) * h;
-                let w = if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 };
+                let w = if i == 0 || i == n {
+                    1.0
+                } else if i % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
                 let y = t.exp();
                 w * g(y) * f.pdf(y) * y
             })
@@ -856,8 +932,12 @@ mod tests {
         }
         // The paper's printed argument 2 sqrt(y) K (K + 1) is not a density (K = 5: mass != 1).
         let k: f64 = 5.0;
-        let typo = |y: f64| (1.0 + k) * (-k - (1.0 + k) * y).exp() * special::bessel_i0e(2.0 * y.sqrt() * k * (k + 1.0))
-            * (2.0 * y.sqrt() * k * (k + 1.0)).exp();
+        let typo = |y: f64| {
+            (1.0 + k)
+                * (-k - (1.0 + k) * y).exp()
+                * special::bessel_i0e(2.0 * y.sqrt() * k * (k + 1.0))
+                * (2.0 * y.sqrt() * k * (k + 1.0)).exp()
+        };
         let h = 1e-4;
         let mass: f64 = (0..200_000).map(|i| typo((f64::from(i) + 0.5) * h) * h).sum();
         assert!(mass > 1e3, "typo'd density has mass {mass}");
@@ -870,6 +950,7 @@ mod tests {
         let p = ChannelParams::DEFAULT;
         let a = simulate(&w, bs, &p, 7).unwrap();
         assert_eq!(a, simulate(&w, bs, &p, 7).unwrap());
+        assert_eq!(a, ChannelSimulator::new(&w, bs, &p).unwrap().sample(7));
         assert_ne!(a.snr_db(), simulate(&w, bs, &p, 8).unwrap().snr_db());
         assert!(a.has_components());
         for i in 0..w.n_cells() {
@@ -932,6 +1013,7 @@ mod tests {
         fn has<T: Send + Sync>() {}
         has::<ChannelMap>();
         has::<ShadowingSampler>();
+        has::<ChannelSimulator>();
         has::<ChannelParams>();
     }
 }

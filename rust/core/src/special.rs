@@ -93,8 +93,9 @@ pub fn ein(x: f64) -> f64 {
     let mut term = 1.0; // (-1)^{k+1} x^k / k!
     let mut sum = 0.0;
     for k in 1..60 {
-        term *= if k == 1 { x } else { -x / k as f64 };
-        let add = term / k as f64;
+        let kf = f64::from(k);
+        term *= if k == 1 { x } else { -x / kf };
+        let add = term / kf;
         sum += add;
         if add.abs() <= 1e-17 * sum.abs() {
             break;
@@ -211,7 +212,7 @@ mod tests {
         assert_relative_eq!(exp_int_e1(1.0), 0.219_383_934_395_520_27, max_relative = 2e-15);
         assert_relative_eq!(exp_int_e1(1.0 + 1e-9), 0.219_383_934_027_640_83, max_relative = 1e-14);
         assert_relative_eq!(exp_int_e1(5.0), 1.148_295_591_275_325_8e-3, max_relative = 1e-14);
-        assert_relative_eq!(exp_int_e1(50.0), 3.783_264_029_550_459_6e-24, max_relative = 1e-14);
+        assert_relative_eq!(exp_int_e1(50.0), 3.783_264_029_550_459e-24, max_relative = 1e-14);
         assert_eq!(exp_int_e1(800.0), 0.0);
         assert_relative_eq!(ein(1e-8), 1e-8 - 0.25e-16, max_relative = 1e-15);
         assert_relative_eq!(ein(1.0), 0.796_599_599_297_053_1, max_relative = 1e-15);

@@ -67,7 +67,11 @@ fn check_lags(ws: &Workspace, alpha: f64, beta: f64, n_fields: usize, lags: &[(i
     for &lag in lags {
         let stats: Vec<f64> = fs.iter().map(|f| lag_product(ws, f, lag)).collect();
         let d = (lag.0 as f64 * ws.dx()).hypot(lag.1 as f64 * ws.dy());
-        assert_within(&format!("covariance at lag {lag:?} (d = {d:.3} m)"), mean_se(&stats), alpha * correlation(d, beta));
+        assert_within(
+            &format!("covariance at lag {lag:?} (d = {d:.3} m)"),
+            mean_se(&stats),
+            alpha * correlation(d, beta),
+        );
     }
 }
 
@@ -108,10 +112,9 @@ fn shadowing_whitens_to_white_noise() {
     let (alpha, beta) = (3.0, 5.0);
     let pts = ws.grid_points();
     let n = pts.len();
-    let chol = Cholesky::from_fn(n, |i, j| {
-        alpha * correlation((pts[i][0] - pts[j][0]).hypot(pts[i][1] - pts[j][1]), beta)
-    })
-    .unwrap();
+    let chol =
+        Cholesky::from_fn(n, |i, j| alpha * correlation((pts[i][0] - pts[j][0]).hypot(pts[i][1] - pts[j][1]), beta))
+            .unwrap();
     let fs = fields(&ws, alpha, beta, 4000, 4);
     let (mut sq, mut nb) = (Vec::new(), Vec::new());
     for mut z in fs {
@@ -126,7 +129,7 @@ fn shadowing_whitens_to_white_noise() {
 /// Sample moments of the power (mean 1, known second moment) and of its dB value (db_mean,
 /// db_variance; the SE of a sample variance is sqrt((m4 - s^4) / n)).
 fn check_fading(f: Fading, second_moment: f64, seed: u64) {
-    let n = 400_000;
+    let n = 400_000usize;
     let mut rng: ChaCha8Rng = rng::stream(seed, Stream::Multipath);
     let y: Vec<f64> = (0..n).map(|_| f.sample_power(&mut rng)).collect();
     assert_within(&format!("{f:?} power mean"), mean_se(&y), 1.0);

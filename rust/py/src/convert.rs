@@ -77,3 +77,19 @@ pub fn to_py2(py: Python<'_>, v: Vec<f64>, rows: usize, cols: usize) -> Bound<'_
 pub fn points_to_py<'py>(py: Python<'py>, pts: &[Point]) -> Bound<'py, PyArray2<f64>> {
     to_py2(py, pts.iter().flat_map(|p| [p[0], p[1]]).collect(), pts.len(), 2)
 }
+
+/// A `seed` argument: a Python int in [0, 2^64) (numpy integers too). Anything else raises
+/// InvalidParameterError naming `seed` (a ValueError, not PyO3's TypeError/OverflowError).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Seed(pub u64);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Seed {
+    type Error = PyErr;
+
+    fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        obj.extract::<u64>().map(Seed).map_err(|_| {
+            let shown = obj.repr().map_or_else(|_| "?".to_owned(), |r| r.to_string());
+            invalid("seed", format!("must be an integer in [0, 2**64), got {shown}"))
+        })
+    }
+}

@@ -6,6 +6,7 @@
 // PyO3 extracts arguments by value and returns nested tuples for pickling.
 #![allow(clippy::needless_pass_by_value, clippy::type_complexity)]
 
+mod channel;
 mod convert;
 mod error;
 mod geometry;
@@ -18,5 +19,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     geometry::register(m)?;
+    channel::register(m)?;
     Ok(())
 }
