@@ -424,12 +424,13 @@ pub const MAX_EMBEDDING_CELLS: usize = 1 << 24;
 /// `ny x nx` grid is the top-left block of a block-circulant matrix on an `my x mx` torus,
 /// `mx >= 2 (nx - 1)`, `my >= 2 (ny - 1)` (5-smooth lengths for fast FFTs), whose base is
 /// `alpha e^{-d / beta}` at the wrapped lags `min(j, m - j)`. Its eigenvalues are the 2-D FFT of
-/// the base. If one is negative (below -1e-10 times the largest: larger values are rounding and
-/// are set to zero) the torus is doubled along its physically shorter side(s) until none is;
-/// more than [`MAX_EMBEDDING_CELLS`] is an error naming `beta` (beta much longer than the
-/// workspace at a fine resolution). Then `F (sqrt(lambda / M) (z1 + i z2))`, z1, z2 standard
+/// the base. Negative eigenvalues down to -1e-10 times the largest are rounding and are set to
+/// zero (changing the covariance by at most 1e-10 lambda_max n_neg / M); if one is more negative,
+/// the torus is doubled along its physically shorter side(s) until none is; more than [`MAX_EMBEDDING_CELLS`] is an error naming `beta` (beta much longer than the
+/// workspace at a fine resolution), or `resolution` if even the minimal torus is larger
+/// (grids beyond about 2048 x 2048). Then `F (sqrt(lambda / M) (z1 + i z2))`, z1, z2 standard
 /// normal, has real and imaginary parts that are two independent fields with exactly the
-/// target covariance on the grid. Cost: O(M log M) per field, M = mx my ~ 4 N.
+/// target covariance on the grid. Cost: O(M log M) per field, M = mx my ~ 4 N unpadded.
 pub struct ShadowingSampler {
     nx: usize,
     ny: usize,
@@ -463,6 +464,12 @@ impl ShadowingSampler {
         let (nx, ny, dx, dy) = (ws.nx(), ws.ny(), ws.dx(), ws.dy());
         let embed_len = |n: usize| if n <= 1 { 1 } else { next_smooth(2 * (n - 1)) };
         let (mut mx, mut my) = (embed_len(nx), embed_len(ny));
+        if mx * my > max_cells {
+            return Err(CoreError::invalid(
+                "resolution",
+                format!("a {ny} x {nx} grid needs a circulant embedding of {my} x {mx} > {max_cells} cells"),
+            ));
+        }
         let mut planner = FftPlanner::new();
         loop {
             let fft_x = planner.plan_fft_forward(mx);
@@ -821,6 +828,8 @@ mod tests {
     fn embedding_too_large_is_an_error_naming_beta() {
         let e = ShadowingSampler::with_max_cells(&ws(20, 20, 10.0, 10.0), 1.0, 1e4, 4096).unwrap_err();
         assert!(e.to_string().contains("invalid beta"), "{e}");
+        let e = ShadowingSampler::with_max_cells(&ws(40, 40, 10.0, 10.0), 1.0, 1.0, 4096).unwrap_err();
+        assert!(e.to_string().contains("invalid resolution"), "{e}");
         assert!(ShadowingSampler::new(&ws(3, 3, 3.0, 3.0), 0.0, 1.0).unwrap_err().to_string().contains("alpha"));
         assert!(ShadowingSampler::new(&ws(3, 3, 3.0, 3.0), 1.0, f64::NAN).unwrap_err().to_string().contains("beta"));
     }

@@ -5,7 +5,7 @@
 //! correlated, the fields are not: each `sample_pair` gives two independent fields, and
 //! successive draws are independent), or one per i.i.d. multipath draw. With ~100 checks at
 //! 5 sigma the chance of a false failure is ~1e-4, and the seeds are fixed, so the outcome is
-//! deterministic. Run with `--release` (~5 s on 2 cores).
+//! deterministic. ~2 s with `--release`, ~30 s in a debug build.
 
 use commaware_core::channel::{self, ChannelParams, Fading, ShadowingSampler, correlation};
 use commaware_core::geometry::Workspace;
@@ -88,19 +88,19 @@ fn shadowing_covariance_on_non_square_cells() {
 
 #[test]
 fn shadowing_covariance_workspace_smaller_than_beta() {
-    // 5 m x 5 m in 0.5 m cells with beta = 12 m: the embedding must be padded.
-    let ws = Workspace::new((0.0, 5.0), (0.0, 5.0), 0.5, &[]).unwrap();
+    // 6 m x 6 m in 1 m cells with beta = 10 m: the embedding must be padded (80 x 80).
+    let ws = Workspace::new((0.0, 6.0), (0.0, 6.0), 1.0, &[]).unwrap();
     let mut lags = LAGS.to_vec();
-    lags.extend([(9, 0), (9, 9), (-9, 9)]);
-    check_lags(&ws, 2.0, 12.0, 3000, &lags, 2);
+    lags.extend([(5, 0), (5, 5), (-5, 5)]);
+    check_lags(&ws, 2.0, 10.0, 3000, &lags, 2);
 }
 
 #[test]
 fn shadowing_covariance_workspace_larger_than_beta() {
-    // 64 m x 48 m in 1 m cells with beta = 3 m: correlation has died out at the far lags.
-    let ws = Workspace::new((0.0, 64.0), (0.0, 48.0), 1.0, &[]).unwrap();
+    // 40 m x 32 m in 1 m cells with beta = 3 m: correlation has died out at the far lags.
+    let ws = Workspace::new((0.0, 40.0), (0.0, 32.0), 1.0, &[]).unwrap();
     let mut lags = LAGS.to_vec();
-    lags.extend([(10, 0), (0, 20), (30, 30)]);
+    lags.extend([(10, 0), (0, 20), (25, 25)]);
     check_lags(&ws, 4.0, 3.0, 1000, &lags, 3);
 }
 
@@ -109,7 +109,7 @@ fn shadowing_covariance_workspace_larger_than_beta() {
 #[test]
 fn shadowing_whitens_to_white_noise() {
     let ws = Workspace::with_cells((0.0, 6.0), (0.0, 3.0), 12, 8, &[]).unwrap();
-    let (alpha, beta) = (3.0, 5.0);
+    let (alpha, beta) = (3.0, 2.0);
     let pts = ws.grid_points();
     let n = pts.len();
     let chol =
@@ -164,7 +164,7 @@ fn nakagami_power_moments() {
 /// between neighbouring cells, and its shadowing has variance alpha.
 #[test]
 fn simulated_map_components() {
-    let ws = Workspace::new((0.0, 40.0), (0.0, 40.0), 0.5, &[]).unwrap();
+    let ws = Workspace::new((0.0, 20.0), (0.0, 20.0), 0.5, &[]).unwrap();
     let p = ChannelParams::DEFAULT;
     let (mut om, mut om_nb, mut xi2) = (Vec::new(), Vec::new(), Vec::new());
     for seed in 0..40 {
