@@ -9,6 +9,7 @@ reused (the matmul and the draws only).
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 
@@ -20,7 +21,7 @@ BASE_STATION = (30.0, 30.0)
 
 
 def numpy_factor(pts: np.ndarray, p: ca.ChannelParams) -> np.ndarray:
-    d = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=-1))
+    d = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
     return np.linalg.cholesky(p.alpha * np.exp(-d / p.beta))
 
 
@@ -74,7 +75,9 @@ def run(quick: bool) -> str:
             "Rician draws). Both include their set-up in every call; 'factor cached' is numpy without the "
             f"Cholesky (matmul and draws only). Median of {repeats} runs. numpy is not run at 100 x 100 and above "
             "(the covariance alone is 0.8 GB at N = 10^4 and 12.8 GB at 4 x 10^4). At 200 x 200 (0.25 m cells) the "
-            "circulant embedding is padded once (800 x 800) because beta = 40 cells.\n",
+            "circulant embedding is padded once (800 x 800) because beta = 40 cells. OPENBLAS_NUM_THREADS = "
+            f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')} (on a loaded machine multi-threaded BLAS can be "
+            "far slower than one thread).\n",
             "| grid | N | Rust [ms] | numpy [ms] | numpy, factor cached [ms] | numpy / Rust | cached / Rust |",
             "|---|---|---|---|---|---|---|",
             *rows,

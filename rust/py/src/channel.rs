@@ -226,7 +226,7 @@ fn base_station_point(a: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<[f
 /// Simulates the ground-truth channel (Eq. 1-2) on `ws`'s grid: path loss, exactly
 /// exponentially correlated shadowing, i.i.d. multipath. Same seed, same map.
 #[pyfunction]
-#[pyo3(signature = (ws, base_station, params = None, seed = Seed(0)))]
+#[pyo3(signature = (ws, base_station, params = None, seed = Seed(0)), text_signature = "(ws, base_station, params=None, seed=0)")]
 fn simulate_channel(
     py: Python<'_>,
     ws: PyRef<'_, PyWorkspace>,
