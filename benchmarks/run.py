@@ -22,6 +22,11 @@ import platform
 import subprocess
 from pathlib import Path
 
+# Single-threaded BLAS unless the caller says otherwise: the comparison is per core, and
+# multi-threaded BLAS thrashes on a loaded 2-core machine. Must be set before numpy loads.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -67,7 +72,7 @@ def main() -> None:
         "Every ratio compares the Rust core with the straightforward numpy implementation "
         "measured in the same run on the same machine; absolute times drift on a shared machine, "
         "ratios much less.\n",
-        f"Machine: {machine()}\n",
+        f"Machine: {machine()}. BLAS threads: {os.environ['OPENBLAS_NUM_THREADS']}.\n",
     ]
     for name in names:
         mod = importlib.import_module(f"benchmarks.bench_{name}")
