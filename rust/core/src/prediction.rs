@@ -1,1 +1,855 @@
-//! placeholder: filled by its issue.
+//! Channel prediction (Sec. II-B/C, Eq. 7-11), incremental (ARCHITECTURE.md sec. 4).
+//!
+//! | paper | code | unit |
+//! |---|---|---|
+//! | Y_k, y_i (measured SNR) | `y_db` | dB |
+//! | q_i, q_b | `points`, `base_station` | m |
+//! | h(q) = [1, -10 log10 ||q - q_b||] | [`crate::channel::regressor`] | |
+//! | theta = [K_dB, n_pl] | [`ChannelPredictor::theta`] | dB, - |
+//! | alpha | [`ChannelPredictor::alpha_db2`] | dB^2 |
+//! | beta | [`ChannelPredictor::beta_m`] | m |
+//! | R'(q_i, q_j) = e^{-d / beta} | [`crate::channel::correlation`] | |
+//! | nugget (measurement noise) | `noise_var_db2` | dB^2 |
+//!
+//! **Model.** `Y = H theta + xi + n`, `xi ~ N(0, alpha R')`, `n ~ N(0, noise_var I)`, so the
+//! measurement covariance is `R = alpha R' + noise_var I = alpha (R' + tau I)` with
+//! `tau = noise_var / alpha`. The predicted quantity is the *noise-free* field
+//! `h(q)^T theta + xi(q)` (path loss + shadowing); with a nugget the variance is that of this
+//! latent field, which is why a prediction at a measured position has a positive variance.
+//!
+//! * Mean (Eq. 7): `h(q)^T theta + phi(q)^T R^-1 (Y - H theta)`, `phi(q) = alpha r'(q)`.
+//! * Variance, theta given (Eq. 11): `alpha - phi^T R^-1 phi`.
+//! * Variance, theta estimated by GLS (Eq. 4) (Eq. 10): Eq. 11 `+ g^T P^theta g`,
+//!   `g = h(q) - H^T R^-1 phi(q)`, `P^theta = (H^T R^-1 H)^-1`.
+//!
+//! **Incremental state** (beta fixed between refits). `L` is the Cholesky factor of
+//! `R' + tau I`; whitened data `y~ = L^-1 Y`, `H~ = L^-1 H`; for every belief-grid cell q,
+//! `w(q) = L^-1 r'(q)` (a k x M row-major matrix, one row per measurement) with `|w|^2`,
+//! `a = w^T y~` and `B = H~^T w`. Then
+//! `mean(q) = h^T theta + a - B^T theta` and
+//! `var(q) = alpha (1 - |w|^2) [+ alpha g^T (H~^T H~)^-1 g]`, `g = h - B`, cost O(M).
+//! Adding a measurement appends one row to `L` (O(k^2)) and to `w` (O(kM)).
+//! The GLS sums `H~^T H~`, `H~^T y~`, `|y~|^2` are kept as the 3 x 3 triangular factor of
+//! `[H~ y~]^T [H~ y~]`, updated by Givens rotations (O(1), numerically stable: no
+//! `|y~|^2 - ...` cancellation); theta (Eq. 4) and `alpha = |y~ - H~ theta|^2 / k` (Eq. 4)
+//! follow in O(1).
+//!
+//! **Nugget and alpha.** `tau = noise_var / alpha` enters the factor, so with alpha estimated
+//! it is held at its value at the last fit/refit (`alpha_factor`) until the next refit. At a
+//! fit/refit alpha solves the self-consistent Eq. 4,
+//! `alpha = (1/k) (Y - H theta)^T (R' + (noise_var / alpha) I)^-1 (Y - H theta)`
+//! (a 1-D root, a few O(k^3) factorisations); between refits the measurement noise in the
+//! model is `alpha tau = noise_var alpha / alpha_factor`. Without a nugget nothing is held.
+//!
+//! **beta** is given or estimated by [`crate::estimation::estimate_beta_ml`] (profile
+//! likelihood) at every fit/refit; adding a measurement keeps it.
+
+use rayon::prelude::*;
+
+use crate::channel::{checked_regressor, correlation};
+use crate::error::{CoreError, Result, check_finite, check_non_negative, check_positive};
+use crate::estimation::estimate_beta_ml;
+use crate::geometry::{Point, dist};
+use crate::linalg::Cholesky;
+
+/// Gaussian tail probability `Q(x) = P(N(0, 1) > x) = erfc(x / sqrt 2) / 2`, accurate to a few
+/// ulp in relative terms over the whole range (fdlibm's `erfc` through the `libm` crate); no
+/// `1 - Phi` cancellation in the upper tail. `Q(-inf) = 1`, `Q(inf) = 0`, `Q(NaN) = NaN`.
+pub fn gaussian_q(x: f64) -> f64 {
+    0.5 * libm::erfc(x * std::f64::consts::FRAC_1_SQRT_2)
+}
+
+/// Configuration of a [`ChannelPredictor`]: `None` parameters are estimated at `fit`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictorConfig {
+    /// Base-station position q_b [m].
+    pub base_station: Point,
+    /// theta = [K_dB, n_pl] if known (held fixed: Eq. 11); `None`: GLS (Eq. 4), variance Eq. 10.
+    pub theta: Option<[f64; 2]>,
+    /// Shadowing variance alpha [dB^2] if known; `None`: Eq. 4.
+    pub alpha_db2: Option<f64>,
+    /// Decorrelation distance beta [m] if known; `None`: profile likelihood at each fit/refit.
+    pub beta_m: Option<f64>,
+    /// Measurement-noise variance (nugget) [dB^2], >= 0; 0 = noise-free kriging.
+    pub noise_var_db2: f64,
+}
+
+impl PredictorConfig {
+    /// Checks every field (names as the Python arguments).
+    pub fn validated(self) -> Result<Self> {
+        check_finite("base_station", self.base_station[0])?;
+        check_finite("base_station", self.base_station[1])?;
+        if let Some(t) = self.theta {
+            check_finite("theta", t[0])?;
+            check_finite("theta", t[1])?;
+        }
+        if let Some(a) = self.alpha_db2 {
+            check_positive("alpha", a)?;
+        }
+        if let Some(b) = self.beta_m {
+            check_positive("beta", b)?;
+        }
+        check_non_negative("noise_var", self.noise_var_db2)?;
+        Ok(self)
+    }
+}
+
+/// sin of the angle between the whitened columns of H below which theta is not estimable.
+const COLLINEAR_TOL: f64 = 1e-8;
+/// Relative residual below which alpha would be 0 (the path-loss model fits exactly).
+const RSS_TOL: f64 = 1e-24;
+/// Cells per chunk in an incremental row update; chunks run in parallel once k M is large.
+/// Per-cell arithmetic does not depend on the chunking, so results do not either.
+const ADD_CHUNK: usize = 512;
+const PAR_WORK: usize = 1 << 18;
+/// Cells per block in a rebuild (a k x 64 block of w stays in cache).
+const REBUILD_CHUNK: usize = 64;
+
+/// Everything derived from the measurements with beta and tau fixed.
+#[derive(Debug, Clone, PartialEq)]
+struct Model {
+    points: Vec<Point>,
+    y_db: Vec<f64>,
+    h: Vec<[f64; 2]>,
+    beta_m: f64,
+    /// Nugget ratio tau = noise_var / alpha_factor on the diagonal of the factor.
+    tau: f64,
+    /// alpha held inside the factor (the last fit/refit value) [dB^2]; unused (1) without a nugget.
+    alpha_factor_db2: f64,
+    /// Cholesky factor L of R' + tau I.
+    chol: Cholesky,
+    /// y~ = L^-1 Y.
+    y_w: Vec<f64>,
+    /// H~ = L^-1 H (rows).
+    h_w: Vec<[f64; 2]>,
+    /// Upper-triangular T with T^T T = [H~ y~]^T [H~ y~] (row-major 3 x 3).
+    tri: [[f64; 3]; 3],
+    /// |y~ - H~ theta|^2 for a given theta (accumulated entry by entry).
+    rss_given: f64,
+    theta: [f64; 2],
+    alpha_db2: f64,
+}
+
+/// A new row of the factor and the whitened data it produced.
+struct NewRow {
+    y_w: f64,
+    h_w: [f64; 2],
+}
+
+impl Model {
+    fn empty(beta_m: f64, alpha_factor_db2: f64, noise_var_db2: f64) -> Self {
+        Self {
+            points: Vec::new(),
+            y_db: Vec::new(),
+            h: Vec::new(),
+            beta_m,
+            tau: if noise_var_db2 > 0.0 { noise_var_db2 / alpha_factor_db2 } else { 0.0 },
+            alpha_factor_db2,
+            chol: Cholesky::new(),
+            y_w: Vec::new(),
+            h_w: Vec::new(),
+            tri: [[0.0; 3]; 3],
+            rss_given: 0.0,
+            theta: [f64::NAN; 2],
+            alpha_db2: f64::NAN,
+        }
+    }
+
+    fn k(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Appends one measurement (O(k^2)); fails, unchanged, if R' + tau I would be singular.
+    fn push(&mut self, name: &str, q: Point, y_db: f64, h: [f64; 2], theta_given: Option<[f64; 2]>) -> Result<NewRow> {
+        let cross: Vec<f64> = self.points.iter().map(|p| correlation(dist(*p, q), self.beta_m)).collect();
+        let Ok(row) = self.chol.push(&cross, 1.0 + self.tau) else {
+            let (j, d) = self
+                .points
+                .iter()
+                .enumerate()
+                .map(|(j, p)| (j, dist(*p, q)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap_or((0, f64::NAN));
+            return Err(CoreError::invalid(
+                name,
+                format!(
+                    "duplicate position {q:?}: {d:.3e} m from measurement {j} makes the correlation matrix \
+                     singular at beta = {} m; drop the duplicate or use noise_var > 0",
+                    self.beta_m
+                ),
+            ));
+        };
+        let k = row.len() - 1;
+        let d = row[k];
+        let (mut sy, mut sh) = (0.0, [0.0; 2]);
+        for ((li, yw), hw) in row[..k].iter().zip(&self.y_w).zip(&self.h_w) {
+            sy += li * yw;
+            sh[0] += li * hw[0];
+            sh[1] += li * hw[1];
+        }
+        let y_w = (y_db - sy) / d;
+        let h_w = [(h[0] - sh[0]) / d, (h[1] - sh[1]) / d];
+        givens_append(&mut self.tri, [h_w[0], h_w[1], y_w]);
+        if let Some(t) = theta_given {
+            let e = y_w - h_w[0] * t[0] - h_w[1] * t[1];
+            self.rss_given += e * e;
+        }
+        self.points.push(q);
+        self.y_db.push(y_db);
+        self.h.push(h);
+        self.y_w.push(y_w);
+        self.h_w.push(h_w);
+        Ok(NewRow { y_w, h_w })
+    }
+
+    /// theta and alpha from the current sums (Eq. 4), O(1). Needs a model that passed
+    /// [`Model::check_estimable`] once: adding rows keeps it estimable.
+    fn update_estimates(&mut self, config: &PredictorConfig) {
+        let t = &self.tri;
+        let (theta, rss) = if let Some(th) = config.theta {
+            (th, self.rss_given)
+        } else {
+            let t1 = t[1][2] / t[1][1];
+            let t0 = (t[0][2] - t[0][1] * t1) / t[0][0];
+            ([t0, t1], t[2][2] * t[2][2])
+        };
+        self.theta = theta;
+        self.alpha_db2 = config.alpha_db2.unwrap_or(rss / self.k() as f64);
+    }
+
+    /// Whether theta and alpha are estimable from the current measurements.
+    fn check_estimable(&self, config: &PredictorConfig) -> Result<()> {
+        let k = self.k();
+        if k == 0 {
+            return Err(CoreError::invalid("X", "needs at least one measurement"));
+        }
+        let t = &self.tri;
+        if config.theta.is_none() && !(t[1][1].abs() > COLLINEAR_TOL * t[0][1].hypot(t[1][1])) {
+            return Err(CoreError::invalid(
+                "X",
+                format!(
+                    "need >= 2 measurements at distinct distances from the base station to estimate theta \
+                     (got {k}); give theta or add measurements"
+                ),
+            ));
+        }
+        if config.alpha_db2.is_none() {
+            let p = if config.theta.is_none() { 2 } else { 0 };
+            let rss = if config.theta.is_none() { t[2][2] * t[2][2] } else { self.rss_given };
+            let scale: f64 = self.y_w.iter().map(|v| v * v).sum();
+            if k <= p || !(rss > RSS_TOL * scale) {
+                return Err(CoreError::invalid(
+                    "X",
+                    format!(
+                        "alpha cannot be estimated: the path-loss model fits the {k} measurements exactly \
+                         (need more than {p} measurements with a non-zero residual); give alpha"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// w = L^-1 r'(q) for one point, O(k^2).
+    fn whiten_correlation(&self, q: Point) -> Vec<f64> {
+        let mut w: Vec<f64> = self.points.iter().map(|p| correlation(dist(*p, q), self.beta_m)).collect();
+        self.chol.solve_lower_in_place(&mut w);
+        w
+    }
+
+    /// The theta term's vector z = T_HH^-T g with g^T (H~^T H~)^-1 g = |z|^2.
+    fn theta_z(&self, g: [f64; 2]) -> [f64; 2] {
+        let t = &self.tri;
+        let z0 = g[0] / t[0][0];
+        let z1 = (g[1] - t[0][1] * z0) / t[1][1];
+        [z0, z1]
+    }
+}
+
+/// Rotates the row `v` into the upper-triangular `t` (Givens), so that `t^T t` gains `v v^T`.
+fn givens_append(t: &mut [[f64; 3]; 3], mut v: [f64; 3]) {
+    for j in 0..3 {
+        if v[j] == 0.0 {
+            continue;
+        }
+        let rho = t[j][j].hypot(v[j]);
+        let (c, s) = (t[j][j] / rho, v[j] / rho);
+        for l in j..3 {
+            let (a, b) = (t[j][l], v[l]);
+            t[j][l] = c * a + s * b;
+            v[l] = c * b - s * a;
+        }
+    }
+}
+
+/// `tmp -= sum_i l[i] rows(i)`, rows in order, four at a time. The incremental update and the
+/// rebuild share it, so both produce bit-identical maps.
+#[inline]
+fn eliminate<'a>(tmp: &mut [f64], l: &[f64], rows: impl Fn(usize) -> &'a [f64]) {
+    let n = tmp.len();
+    let mut i = 0;
+    while i + 4 <= l.len() {
+        let (r0, r1, r2, r3) = (&rows(i)[..n], &rows(i + 1)[..n], &rows(i + 2)[..n], &rows(i + 3)[..n]);
+        let (l0, l1, l2, l3) = (l[i], l[i + 1], l[i + 2], l[i + 3]);
+        for j in 0..n {
+            tmp[j] -= l0 * r0[j] + l1 * r1[j] + l2 * r2[j] + l3 * r3[j];
+        }
+        i += 4;
+    }
+    while i < l.len() {
+        let (r, li) = (&rows(i)[..n], l[i]);
+        for j in 0..n {
+            tmp[j] -= li * r[j];
+        }
+        i += 1;
+    }
+}
+
+/// The belief grid and its cached per-cell quantities (k rows of w).
+#[derive(Debug, Clone, PartialEq)]
+struct Belief {
+    points: Vec<Point>,
+    h: Vec<[f64; 2]>,
+    /// w(q) = L^-1 r'(q), k x M row-major.
+    w: Vec<f64>,
+    /// Per cell [|w|^2, a = w^T y~, B0, B1] with B = H~^T w.
+    acc: Vec<[f64; 4]>,
+}
+
+impl Belief {
+    fn new(points: Vec<Point>, base_station: Point) -> Result<Self> {
+        let h = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                if !(p[0].is_finite() && p[1].is_finite()) {
+                    return Err(CoreError::invalid("points", format!("must be finite, row {i} is {p:?}")));
+                }
+                checked_regressor("points", *p, base_station)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        if points.is_empty() {
+            return Err(CoreError::invalid("points", "the belief grid needs at least one cell"));
+        }
+        let m = points.len();
+        Ok(Self { points, h, w: Vec::new(), acc: vec![[0.0; 4]; m] })
+    }
+
+    fn m(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Finishes one cell chunk of a new row: `tmp = (r'(cells, q) - sum l_i w_i) / d` given
+    /// `tmp` = r'(cells, q) after elimination; accumulates |w|^2, a, B.
+    #[inline]
+    fn finish_chunk(tmp: &mut [f64], acc: &mut [[f64; 4]], d: f64, row: &NewRow) {
+        for (t, a) in tmp.iter_mut().zip(acc) {
+            *t /= d;
+            let v = *t;
+            a[0] += v * v;
+            a[1] += row.y_w * v;
+            a[2] += row.h_w[0] * v;
+            a[3] += row.h_w[1] * v;
+        }
+    }
+
+    /// Appends the row of the newest measurement (the last row of `model`), O(kM).
+    fn push_row(&mut self, model: &Model, row: &NewRow) {
+        let m = self.m();
+        let k = model.k() - 1;
+        let lrow = model.chol.row(k);
+        let (l, d) = (&lrow[..k], lrow[k]);
+        let q = model.points[k];
+        let beta = model.beta_m;
+        let mut new = vec![0.0; m];
+        let (w, pts) = (&self.w, &self.points);
+        let work = |(ci, (tmp, acc)): (usize, (&mut [f64], &mut [[f64; 4]]))| {
+            let c0 = ci * ADD_CHUNK;
+            for (t, p) in tmp.iter_mut().zip(&pts[c0..]) {
+                *t = correlation(dist(*p, q), beta);
+            }
+            eliminate(tmp, l, |i| &w[i * m + c0..]);
+            Self::finish_chunk(tmp, acc, d, row);
+        };
+        if k * m >= PAR_WORK {
+            new.par_chunks_mut(ADD_CHUNK).zip(self.acc.par_chunks_mut(ADD_CHUNK)).enumerate().for_each(work);
+        } else {
+            new.chunks_mut(ADD_CHUNK).zip(self.acc.chunks_mut(ADD_CHUNK)).enumerate().for_each(work);
+        }
+        self.w.extend_from_slice(&new);
+    }
+
+    /// Recomputes every row from `model`, O(k^2 M), in cache-sized cell blocks (parallel).
+    fn rebuild(&mut self, model: &Model) {
+        let (m, k) = (self.m(), model.k());
+        let pts = &self.points;
+        let blocks: Vec<(Vec<f64>, Vec<[f64; 4]>)> = (0..m.div_ceil(REBUILD_CHUNK))
+            .into_par_iter()
+            .map(|b| {
+                let c0 = b * REBUILD_CHUNK;
+                let n = REBUILD_CHUNK.min(m - c0);
+                let mut local = vec![0.0; k * n];
+                let mut acc = vec![[0.0; 4]; n];
+                for i in 0..k {
+                    let lrow = model.chol.row(i);
+                    let q = model.points[i];
+                    let (done, rest) = local.split_at_mut(i * n);
+                    let tmp = &mut rest[..n];
+                    for (t, p) in tmp.iter_mut().zip(&pts[c0..c0 + n]) {
+                        *t = correlation(dist(*p, q), model.beta_m);
+                    }
+                    let done: &[f64] = done;
+                    eliminate(tmp, &lrow[..i], move |j| &done[j * n..]);
+                    let row = NewRow { y_w: model.y_w[i], h_w: model.h_w[i] };
+                    Self::finish_chunk(tmp, &mut acc, lrow[i], &row);
+                }
+                (local, acc)
+            })
+            .collect();
+        self.w = vec![0.0; k * m];
+        self.acc.clear();
+        for (b, (local, acc)) in blocks.into_iter().enumerate() {
+            let c0 = b * REBUILD_CHUNK;
+            let n = acc.len();
+            for i in 0..k {
+                self.w[i * m + c0..i * m + c0 + n].copy_from_slice(&local[i * n..(i + 1) * n]);
+            }
+            self.acc.extend_from_slice(&acc);
+        }
+    }
+}
+
+/// The incremental kriging predictor of the channel (Eq. 7, 10, 11); see the module docs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelPredictor {
+    config: PredictorConfig,
+    model: Option<Model>,
+    belief: Option<Belief>,
+}
+
+impl ChannelPredictor {
+    /// A predictor with no measurements; validates `config`.
+    pub fn new(config: PredictorConfig) -> Result<Self> {
+        Ok(Self { config: config.validated()?, model: None, belief: None })
+    }
+
+    /// The configuration (which parameters are given).
+    pub fn config(&self) -> &PredictorConfig {
+        &self.config
+    }
+
+    /// Replaces the measurements (positions `points` [m], SNR `y_db` [dB]) and fits: beta by
+    /// profile likelihood if not given, then theta/alpha by GLS (Eq. 4) if not given.
+    /// O(k^3 + k^2 M). On error the predictor is unchanged.
+    pub fn fit(&mut self, points: &[Point], y_db: &[f64]) -> Result<()> {
+        if points.len() != y_db.len() {
+            return Err(CoreError::invalid(
+                "y",
+                format!("must have one entry per row of X: got {} values for {} positions", y_db.len(), points.len()),
+            ));
+        }
+        if points.is_empty() {
+            return Err(CoreError::invalid("X", "needs at least one measurement"));
+        }
+        let mut h = Vec::with_capacity(points.len());
+        for (i, (p, y)) in points.iter().zip(y_db).enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(CoreError::invalid("X", format!("must be finite, row {i} is {p:?}")));
+            }
+            if !y.is_finite() {
+                return Err(CoreError::invalid("y", format!("must be finite, entry {i} is {y}")));
+            }
+            h.push(checked_regressor("X", *p, self.config.base_station)?);
+        }
+        self.rebuild(points, y_db, &h)
+    }
+
+    /// Re-estimates beta (if not given) and the alpha held in the nugget (if estimated) from
+    /// the current measurements and rebuilds everything, O(k^3 + k^2 M).
+    pub fn refit(&mut self) -> Result<()> {
+        let Some(m) = &self.model else {
+            return Err(CoreError::InvalidState("refit before fit: the predictor has no measurements".into()));
+        };
+        let (points, y, h) = (m.points.clone(), m.y_db.clone(), m.h.clone());
+        self.rebuild(&points, &y, &h)
+    }
+
+    fn rebuild(&mut self, points: &[Point], y_db: &[f64], h: &[[f64; 2]]) -> Result<()> {
+        let c = self.config;
+        let beta = match c.beta_m {
+            Some(b) => b,
+            None => check_positive("beta", estimate_beta_ml(points, y_db, c.base_station, c.noise_var_db2)?)?,
+        };
+        let model = match (c.alpha_db2, c.noise_var_db2 > 0.0) {
+            (Some(a), _) => self.build_model(points, y_db, h, beta, a)?,
+            (None, false) => self.build_model(points, y_db, h, beta, 1.0)?,
+            (None, true) => self.alpha_fixed_point(points, y_db, h, beta)?,
+        };
+        let mut belief = self.belief.clone();
+        if let Some(b) = &mut belief {
+            b.rebuild(&model);
+        }
+        self.model = Some(model);
+        self.belief = belief;
+        Ok(())
+    }
+
+    fn build_model(&self, points: &[Point], y_db: &[f64], h: &[[f64; 2]], beta: f64, alpha_f: f64) -> Result<Model> {
+        let mut m = Model::empty(beta, alpha_f, self.config.noise_var_db2);
+        for ((p, y), hh) in points.iter().zip(y_db).zip(h) {
+            let i = m.k();
+            m.push("X", *p, *y, *hh, self.config.theta).map_err(|e| match e {
+                CoreError::InvalidParameter { reason, .. } => CoreError::invalid("X", format!("row {i}: {reason}")),
+                e => e,
+            })?;
+        }
+        m.check_estimable(&self.config)?;
+        m.update_estimates(&self.config);
+        Ok(m)
+    }
+
+    /// alpha with a nugget: the root of F(u) = ln g(e^u) - u, g(alpha) = Eq. 4 with
+    /// tau = noise_var / alpha (F decreases in u), by a bracketed secant in log alpha.
+    fn alpha_fixed_point(&self, points: &[Point], y_db: &[f64], h: &[[f64; 2]], beta: f64) -> Result<Model> {
+        let s = self.config.noise_var_db2;
+        // Start: the residual variance with a huge alpha (tau -> 0 relative to R').
+        let mut m = self.build_model(points, y_db, h, beta, s * 1e6)?;
+        let f = |m: &Model| m.alpha_db2.ln() - m.alpha_factor_db2.ln();
+        let mut u = m.alpha_db2.ln();
+        let mut lo: Option<(f64, f64)> = None; // (u, F) with F > 0
+        let mut hi: Option<(f64, f64)> = None; // (u, F) with F < 0
+        let mut prev: Option<(f64, f64)> = None;
+        for _ in 0..200 {
+            m = self.build_model(points, y_db, h, beta, u.exp())?;
+            let fu = f(&m);
+            if fu.abs() < 1e-12 {
+                return Ok(m);
+            }
+            if fu > 0.0 {
+                lo = Some((u, fu));
+            } else {
+                hi = Some((u, fu));
+            }
+            let mut next = u + fu; // the plain fixed-point step alpha <- g(alpha)
+            if let Some((up, fp)) = prev
+                && fp != fu
+            {
+                next = u - fu * (u - up) / (fu - fp);
+            }
+            if let (Some((ul, _)), Some((uh, _))) = (lo, hi)
+                && !(next > ul.min(uh) && next < ul.max(uh))
+            {
+                next = 0.5 * (ul + uh);
+            }
+            next = next.clamp(u - 3.0, u + 3.0);
+            if (next - u).abs() < 1e-13 * (1.0 + u.abs()) {
+                return Ok(m);
+            }
+            if !(next.exp() > 1e-12 * s) {
+                return Err(CoreError::invalid(
+                    "noise_var",
+                    format!(
+                        "noise_var = {s} dB^2 explains all of the measurement spread (the alpha estimate tends to 0); \
+                         give alpha or a smaller noise_var"
+                    ),
+                ));
+            }
+            prev = Some((u, fu));
+            u = next;
+        }
+        Err(CoreError::InvalidState("the alpha estimate with a nugget did not converge in 200 steps".into()))
+    }
+
+    /// Adds one measurement `y_db` [dB] at `q` [m]: O(k^2 + kM); beta (and the alpha inside
+    /// the nugget) held, theta/alpha (if estimated) updated in O(1). Before any fit this is a
+    /// fit with one measurement. On error the predictor is unchanged.
+    pub fn add(&mut self, q: Point, y_db: f64) -> Result<()> {
+        if self.model.is_none() {
+            return self.fit(&[q], &[y_db]).map_err(|e| match e {
+                CoreError::InvalidParameter { name, reason } if name == "X" => CoreError::invalid("x", reason),
+                CoreError::InvalidParameter { name, reason } if name == "y" => CoreError::invalid("y_i", reason),
+                e => e,
+            });
+        }
+        if !(q[0].is_finite() && q[1].is_finite()) {
+            return Err(CoreError::invalid("x", format!("must be finite, got {q:?}")));
+        }
+        check_finite("y_i", y_db)?;
+        let h = checked_regressor("x", q, self.config.base_station)?;
+        let theta_given = self.config.theta;
+        let model = self.model.as_mut().expect("checked above");
+        let row = model.push("x", q, y_db, h, theta_given)?;
+        model.update_estimates(&self.config);
+        if let Some(b) = &mut self.belief {
+            b.push_row(model, &row);
+        }
+        Ok(())
+    }
+
+    fn model(&self) -> Result<&Model> {
+        self.model.as_ref().ok_or_else(|| CoreError::InvalidState("the predictor has no measurements: call fit".into()))
+    }
+
+    fn belief(&self) -> Result<(&Model, &Belief)> {
+        let m = self.model()?;
+        let b = self
+            .belief
+            .as_ref()
+            .ok_or_else(|| CoreError::InvalidState("no belief grid: call set_belief_grid".into()))?;
+        Ok((m, b))
+    }
+
+    /// Whether `fit` (or `add`) has succeeded.
+    pub fn is_fitted(&self) -> bool {
+        self.model.is_some()
+    }
+
+    /// theta = [K_dB, n_pl]: given, or the current GLS estimate (NaN before a fit if estimated).
+    pub fn theta(&self) -> [f64; 2] {
+        self.model.as_ref().map_or(self.config.theta.unwrap_or([f64::NAN; 2]), |m| m.theta)
+    }
+
+    /// alpha [dB^2]: given, or the current Eq. 4 estimate (NaN before a fit if estimated).
+    pub fn alpha_db2(&self) -> f64 {
+        self.model.as_ref().map_or(self.config.alpha_db2.unwrap_or(f64::NAN), |m| m.alpha_db2)
+    }
+
+    /// beta [m]: given, or the estimate of the last fit/refit (NaN before a fit if estimated).
+    pub fn beta_m(&self) -> f64 {
+        self.model.as_ref().map_or(self.config.beta_m.unwrap_or(f64::NAN), |m| m.beta_m)
+    }
+
+    /// The alpha held inside the nugget ratio of the factor [dB^2] (the last fit/refit value
+    /// when alpha is estimated; alpha itself when given or without a nugget).
+    pub fn alpha_in_factor_db2(&self) -> f64 {
+        self.model.as_ref().map_or(f64::NAN, |m| if m.tau > 0.0 { m.alpha_factor_db2 } else { m.alpha_db2 })
+    }
+
+    /// Measurement-noise variance (nugget) [dB^2].
+    pub fn noise_var_db2(&self) -> f64 {
+        self.config.noise_var_db2
+    }
+
+    /// Number of measurements k.
+    pub fn n_measurements(&self) -> usize {
+        self.model.as_ref().map_or(0, Model::k)
+    }
+
+    /// The measurements: positions [m] and SNR [dB].
+    pub fn measurements(&self) -> (&[Point], &[f64]) {
+        self.model.as_ref().map_or((&[], &[]), |m| (&m.points, &m.y_db))
+    }
+
+    /// Whether theta is estimated (variance Eq. 10) rather than given (Eq. 11).
+    pub fn theta_estimated(&self) -> bool {
+        self.config.theta.is_none()
+    }
+
+    /// (mean, variance) from whitened quantities: `a = w^T y~`, `b = H~^T w`, `w_sq = |w|^2`.
+    #[inline]
+    fn mean_var(m: &Model, estimated: bool, h: [f64; 2], w_sq: f64, a: f64, b: [f64; 2]) -> (f64, f64) {
+        let t = m.theta;
+        let mean = h[0] * t[0] + h[1] * t[1] + a - (b[0] * t[0] + b[1] * t[1]);
+        let mut v = 1.0 - w_sq;
+        if estimated {
+            let z = m.theta_z([h[0] - b[0], h[1] - b[1]]);
+            v += z[0] * z[0] + z[1] * z[1];
+        }
+        (mean, (m.alpha_db2 * v).max(0.0))
+    }
+
+    /// Predicted SNR mean [dB] (Eq. 7) and variance [dB^2] (Eq. 10 if theta is estimated, else
+    /// Eq. 11) of the noise-free field at `q`, O(k^2). Variances are clamped at 0 (rounding).
+    pub fn predict(&self, q: Point) -> Result<(f64, f64)> {
+        let m = self.model()?;
+        if !(q[0].is_finite() && q[1].is_finite()) {
+            return Err(CoreError::invalid("Q", format!("must be finite, got {q:?}")));
+        }
+        let h = checked_regressor("Q", q, self.config.base_station)?;
+        let w = m.whiten_correlation(q);
+        let (mut w_sq, mut a, mut b) = (0.0, 0.0, [0.0; 2]);
+        for ((v, y), hw) in w.iter().zip(&m.y_w).zip(&m.h_w) {
+            w_sq += v * v;
+            a += v * y;
+            b[0] += v * hw[0];
+            b[1] += v * hw[1];
+        }
+        Ok(Self::mean_var(m, self.theta_estimated(), h, w_sq, a, b))
+    }
+
+    /// [`predict`](Self::predict) at many points (parallel over points; deterministic).
+    pub fn predict_many(&self, qs: &[Point]) -> Result<(Vec<f64>, Vec<f64>)> {
+        self.model()?;
+        let r: Vec<(f64, f64)> = qs.par_iter().map(|q| self.predict(*q)).collect::<Result<_>>()?;
+        Ok(r.into_iter().unzip())
+    }
+
+    /// P(Y(q) >= T) = Q((T - mean) / std), the connection-probability factor of Eq. 19, with
+    /// mean and variance from [`predict`](Self::predict). With std = 0 it is the step
+    /// function: 1 if mean >= T, else 0.
+    pub fn connection_probability(&self, q: Point, threshold_db: f64) -> Result<f64> {
+        check_finite("threshold_db", threshold_db)?;
+        let (mean, var) = self.predict(q)?;
+        Ok(probability_above(mean, var, threshold_db))
+    }
+
+    /// [`connection_probability`](Self::connection_probability) at many points.
+    pub fn connection_probabilities(&self, qs: &[Point], threshold_db: f64) -> Result<Vec<f64>> {
+        check_finite("threshold_db", threshold_db)?;
+        let (mean, var) = self.predict_many(qs)?;
+        Ok(mean.iter().zip(&var).map(|(m, v)| probability_above(*m, *v, threshold_db)).collect())
+    }
+
+    /// Sets the belief grid (M cells, e.g. `Workspace::grid_points` of a coarse grid) on which
+    /// mean and variance maps are kept, O(k^2 M). On error the predictor is unchanged.
+    pub fn set_belief_grid(&mut self, points: Vec<Point>) -> Result<()> {
+        let mut b = Belief::new(points, self.config.base_station)?;
+        if let Some(m) = &self.model {
+            b.rebuild(m);
+        }
+        self.belief = Some(b);
+        Ok(())
+    }
+
+    /// The belief-grid cells [m] (empty if none is set).
+    pub fn belief_grid(&self) -> &[Point] {
+        self.belief.as_ref().map_or(&[], |b| &b.points)
+    }
+
+    /// Maps over the belief grid from the cached quantities, O(M).
+    fn maps(&self, want_mean: bool) -> Vec<f64> {
+        let Ok((m, b)) = self.belief() else { return Vec::new() };
+        let est = self.theta_estimated();
+        b.h.iter()
+            .zip(&b.acc)
+            .map(|(h, c)| {
+                let (mean, var) = Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]]);
+                if want_mean { mean } else { var }
+            })
+            .collect()
+    }
+
+    /// Predicted mean [dB] (Eq. 7) on the belief grid, O(M); empty before a fit or without a grid.
+    pub fn belief_mean(&self) -> Vec<f64> {
+        self.maps(true)
+    }
+
+    /// Predicted variance [dB^2] (Eq. 10/11) on the belief grid, O(M); empty before a fit or
+    /// without a grid.
+    pub fn belief_var(&self) -> Vec<f64> {
+        self.maps(false)
+    }
+
+    /// sigma^2_{k,ave}: mean of the belief variance over the cells selected by `weights`
+    /// (e.g. the free mask; `None`: all cells). NaN before a fit, without a grid, or if no cell
+    /// is selected.
+    ///
+    /// # Panics
+    /// If `weights` does not have one entry per belief cell (a programming error).
+    pub fn averaged_variance(&self, weights: Option<&[bool]>) -> f64 {
+        let var = self.belief_var();
+        if var.is_empty() {
+            return f64::NAN;
+        }
+        if let Some(w) = weights {
+            assert_eq!(w.len(), var.len(), "averaged_variance: weights must have one entry per belief cell");
+        }
+        let (mut s, mut n) = (0.0, 0usize);
+        for (i, v) in var.iter().enumerate() {
+            if weights.is_none_or(|w| w[i]) {
+                s += v;
+                n += 1;
+            }
+        }
+        if n == 0 { f64::NAN } else { s / n as f64 }
+    }
+
+    fn check_weights(&self, weights: Option<&[bool]>) -> Result<()> {
+        let (_, b) = self.belief()?;
+        if let Some(w) = weights {
+            if w.len() != b.m() {
+                return Err(CoreError::invalid(
+                    "mask",
+                    format!("must have one entry per belief cell ({}), got {}", b.m(), w.len()),
+                ));
+            }
+            if !w.iter().any(|x| *x) {
+                return Err(CoreError::invalid("mask", "selects no cell"));
+            }
+        }
+        Ok(())
+    }
+
+    /// sigma^2_{k+1,ave} (Sec. III-A): the mean over the selected belief cells of the variance
+    /// after one more measurement at `c` (beta, alpha held):
+    /// `var_{k+1}(q) = var_k(q) - C_k(q,c)^2 / (C_k(c,c) + noise)`, with the posterior
+    /// covariance `C_k(q,c) = alpha [r'(q,c) - w(q)^T w(c) (+ g(q)^T (H~^T H~)^-1 g(c) for
+    /// Eq. 10)]` and `noise = alpha tau` (= noise_var except between refits of an estimated
+    /// alpha with a nugget). A candidate at an already-measured position without a nugget adds
+    /// nothing. O(kM) per candidate.
+    pub fn averaged_variance_after(&self, c: Point, weights: Option<&[bool]>) -> Result<f64> {
+        self.check_weights(weights)?;
+        self.avg_after(c, weights)
+    }
+
+    /// [`averaged_variance_after`](Self::averaged_variance_after) for many candidates
+    /// (parallel over candidates; deterministic).
+    pub fn averaged_variance_after_many(&self, cs: &[Point], weights: Option<&[bool]>) -> Result<Vec<f64>> {
+        self.check_weights(weights)?;
+        cs.par_iter().map(|c| self.avg_after(*c, weights)).collect()
+    }
+
+    fn avg_after(&self, c: Point, weights: Option<&[bool]>) -> Result<f64> {
+        let (m, b) = self.belief()?;
+        if !(c[0].is_finite() && c[1].is_finite()) {
+            return Err(CoreError::invalid("points", format!("must be finite, got {c:?}")));
+        }
+        let hc = checked_regressor("points", c, self.config.base_station)?;
+        let est = self.theta_estimated();
+        let wc = m.whiten_correlation(c);
+        let (mut wc_sq, mut bc) = (0.0, [0.0; 2]);
+        for (v, hw) in wc.iter().zip(&m.h_w) {
+            wc_sq += v * v;
+            bc[0] += v * hw[0];
+            bc[1] += v * hw[1];
+        }
+        let zc = if est { m.theta_z([hc[0] - bc[0], hc[1] - bc[1]]) } else { [0.0; 2] };
+        // Posterior covariance in units of alpha.
+        let ccc = 1.0 - wc_sq + zc[0] * zc[0] + zc[1] * zc[1];
+        let den = ccc.max(0.0) + m.tau;
+        let mm = b.m();
+        let mut cross: Vec<f64> = b.points.iter().map(|p| correlation(dist(*p, c), m.beta_m)).collect();
+        eliminate(&mut cross, &wc, |i| &b.w[i * mm..]);
+        let (mut s, mut n) = (0.0, 0usize);
+        for (i, ((x, h), acc)) in cross.iter().zip(&b.h).zip(&b.acc).enumerate() {
+            if weights.is_some_and(|w| !w[i]) {
+                continue;
+            }
+            let (_, var) = Self::mean_var(m, est, *h, acc[0], acc[1], [acc[2], acc[3]]);
+            let mut cq = *x;
+            if est {
+                let z = m.theta_z([h[0] - acc[2], h[1] - acc[3]]);
+                cq += z[0] * zc[0] + z[1] * zc[1];
+            }
+            let red = if den > 1e-12 { m.alpha_db2 * cq * cq / den } else { 0.0 };
+            s += (var - red).max(0.0);
+            n += 1;
+        }
+        Ok(s / n as f64)
+    }
+}
+
+/// P(N(mean, var) >= T); a step function when var = 0.
+fn probability_above(mean: f64, var: f64, threshold_db: f64) -> f64 {
+    let sd = var.sqrt();
+    if sd > 0.0 {
+        gaussian_q((threshold_db - mean) / sd)
+    } else if mean >= threshold_db {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests;
