@@ -764,6 +764,13 @@ impl ChannelPredictor {
         if n == 0 { f64::NAN } else { s / n as f64 }
     }
 
+    /// [`averaged_variance`](Self::averaged_variance) with errors instead of NaN or a panic:
+    /// no fit, no belief grid, or a `weights` mask of the wrong length or selecting no cell.
+    pub fn try_averaged_variance(&self, weights: Option<&[bool]>) -> Result<f64> {
+        self.check_weights(weights)?;
+        Ok(self.averaged_variance(weights))
+    }
+
     fn check_weights(&self, weights: Option<&[bool]>) -> Result<()> {
         let (_, b) = self.belief()?;
         if let Some(w) = weights {

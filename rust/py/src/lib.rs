@@ -9,6 +9,7 @@
 mod convert;
 mod error;
 mod geometry;
+mod prediction;
 
 use pyo3::prelude::*;
 
@@ -18,5 +19,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     geometry::register(m)?;
+    prediction::register(m)?;
     Ok(())
 }
