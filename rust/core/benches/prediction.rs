@@ -43,7 +43,13 @@ fn bench(c: &mut Criterion) {
         for k in [100, 300, 1000] {
             let (p, q, y) = predictor(k, side);
             g.bench_with_input(BenchmarkId::new(format!("M={}", side * side), k), &k, |b, _| {
-                b.iter_batched_ref(|| p.clone(), |p| p.add(q, y).expect("add"), BatchSize::LargeInput);
+                // A clone has no spare capacity: reserve (untimed) as a running episode has.
+                let setup = || {
+                    let mut c = p.clone();
+                    c.reserve(1);
+                    c
+                };
+                b.iter_batched_ref(setup, |p| p.add(q, y).expect("add"), BatchSize::LargeInput);
             });
         }
     }

@@ -66,9 +66,15 @@ impl Cholesky {
         assert_eq!(b.len(), self.n, "Cholesky::solve_lower_in_place: wrong length");
         for i in 0..self.n {
             let r = self.row(i);
-            let s: f64 = r[..i].iter().zip(&b[..i]).map(|(a, x)| a * x).sum();
+            let s = dot(&r[..i], &b[..i]);
             b[i] = (b[i] - s) / r[i];
         }
+    }
+
+    /// Reserves memory for `additional` more rows (so that pushing them does not reallocate).
+    pub fn reserve(&mut self, additional: usize) {
+        let n = self.n + additional;
+        self.data.reserve((n * (n + 1) / 2).saturating_sub(self.data.len()));
     }
 
     /// Solves `L^T x = b` in place (back substitution), O(k^2).
@@ -106,6 +112,22 @@ impl Cholesky {
         }
         Ok(c)
     }
+}
+
+/// Dot product with four independent accumulators (fixed order: deterministic), so the
+/// forward substitution is not bound by the latency of one serial sum.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    let mut acc = [0.0; 4];
+    for (x, y) in ca.zip(cb) {
+        for j in 0..4 {
+            acc[j] += x[j] * y[j];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[cfg(test)]

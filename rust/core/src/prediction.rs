@@ -98,10 +98,10 @@ impl PredictorConfig {
 const COLLINEAR_TOL: f64 = 1e-8;
 /// Relative residual below which alpha would be 0 (the path-loss model fits exactly).
 const RSS_TOL: f64 = 1e-24;
-/// Cells per chunk in an incremental row update; chunks run in parallel once k M is large.
-/// Per-cell arithmetic does not depend on the chunking, so results do not either.
+/// Cells per chunk in an incremental row update. It runs on the calling thread: an env step
+/// is ~0.1-1 ms, too short for waking a thread pool to pay (batches of envs are parallel
+/// one level up). Per-cell arithmetic does not depend on any chunking, so results do not either.
 const ADD_CHUNK: usize = 512;
-const PAR_WORK: usize = 1 << 18;
 /// Cells per block in a rebuild (a k x 64 block of w stays in cache).
 const REBUILD_CHUNK: usize = 64;
 
@@ -161,7 +161,7 @@ impl Model {
 
     /// Appends one measurement (O(k^2)); fails, unchanged, if R' + tau I would be singular.
     fn push(&mut self, name: &str, q: Point, y_db: f64, h: [f64; 2], theta_given: Option<[f64; 2]>) -> Result<NewRow> {
-        let cross: Vec<f64> = self.points.iter().map(|p| correlation(dist(*p, q), self.beta_m)).collect();
+        let cross: Vec<f64> = self.points.iter().map(|p| corr(*p, q, self.beta_m)).collect();
         let Ok(row) = self.chol.push(&cross, 1.0 + self.tau) else {
             let (j, d) = self
                 .points
@@ -252,7 +252,7 @@ impl Model {
 
     /// w = L^-1 r'(q) for one point, O(k^2).
     fn whiten_correlation(&self, q: Point) -> Vec<f64> {
-        let mut w: Vec<f64> = self.points.iter().map(|p| correlation(dist(*p, q), self.beta_m)).collect();
+        let mut w: Vec<f64> = self.points.iter().map(|p| corr(*p, q, self.beta_m)).collect();
         self.chol.solve_lower_in_place(&mut w);
         w
     }
@@ -264,6 +264,14 @@ impl Model {
         let z1 = (g[1] - t[0][1] * z0) / t[1][1];
         [z0, z1]
     }
+}
+
+/// R'(a, b) = e^{-||a - b|| / beta} ([`correlation`]); the distance without `hypot`'s overflow
+/// guard (positions are metres), which is the hot loop of every update.
+#[inline]
+fn corr(a: Point, b: Point, beta_m: f64) -> f64 {
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    correlation((dx * dx + dy * dy).sqrt(), beta_m)
 }
 
 /// Rotates the row `v` into the upper-triangular `t` (Givens), so that `t^T t` gains `v v^T`.
@@ -317,20 +325,17 @@ struct Belief {
 }
 
 impl Belief {
-    fn new(points: Vec<Point>, base_station: Point) -> Result<Self> {
+    fn new(name: &str, points: Vec<Point>, base_station: Point) -> Result<Self> {
         let h = points
             .iter()
             .enumerate()
             .map(|(i, p)| {
                 if !(p[0].is_finite() && p[1].is_finite()) {
-                    return Err(CoreError::invalid("points", format!("must be finite, row {i} is {p:?}")));
+                    return Err(CoreError::invalid(name, format!("must be finite, row {i} is {p:?}")));
                 }
-                checked_regressor("points", *p, base_station)
+                checked_regressor(name, *p, base_station)
             })
             .collect::<Result<Vec<_>>>()?;
-        if points.is_empty() {
-            return Err(CoreError::invalid("points", "the belief grid needs at least one cell"));
-        }
         let m = points.len();
         Ok(Self { points, h, w: Vec::new(), acc: vec![[0.0; 4]; m] })
     }
@@ -353,7 +358,8 @@ impl Belief {
         }
     }
 
-    /// Appends the row of the newest measurement (the last row of `model`), O(kM).
+    /// Appends the row of the newest measurement (the last row of `model`), O(kM): the one
+    /// k x M pass per step (`w_{k+1}(q) = (r'(q, q_{k+1}) - l^T w(q)) / d`).
     fn push_row(&mut self, model: &Model, row: &NewRow) {
         let m = self.m();
         let k = model.k() - 1;
@@ -366,16 +372,12 @@ impl Belief {
         let work = |(ci, (tmp, acc)): (usize, (&mut [f64], &mut [[f64; 4]]))| {
             let c0 = ci * ADD_CHUNK;
             for (t, p) in tmp.iter_mut().zip(&pts[c0..]) {
-                *t = correlation(dist(*p, q), beta);
+                *t = corr(*p, q, beta);
             }
             eliminate(tmp, l, |i| &w[i * m + c0..]);
             Self::finish_chunk(tmp, acc, d, row);
         };
-        if k * m >= PAR_WORK {
-            new.par_chunks_mut(ADD_CHUNK).zip(self.acc.par_chunks_mut(ADD_CHUNK)).enumerate().for_each(work);
-        } else {
-            new.chunks_mut(ADD_CHUNK).zip(self.acc.chunks_mut(ADD_CHUNK)).enumerate().for_each(work);
-        }
+        new.chunks_mut(ADD_CHUNK).zip(self.acc.chunks_mut(ADD_CHUNK)).enumerate().for_each(work);
         self.w.extend_from_slice(&new);
     }
 
@@ -396,7 +398,7 @@ impl Belief {
                     let (done, rest) = local.split_at_mut(i * n);
                     let tmp = &mut rest[..n];
                     for (t, p) in tmp.iter_mut().zip(&pts[c0..c0 + n]) {
-                        *t = correlation(dist(*p, q), model.beta_m);
+                        *t = corr(*p, q, model.beta_m);
                     }
                     let done: &[f64] = done;
                     eliminate(tmp, &lrow[..i], move |j| &done[j * n..]);
@@ -586,6 +588,22 @@ impl ChannelPredictor {
         Ok(())
     }
 
+    /// Reserves memory for `additional` more measurements (factor, whitened data and belief
+    /// rows), so that the next `add` calls do not reallocate (e.g. once per episode).
+    pub fn reserve(&mut self, additional: usize) {
+        if let Some(m) = &mut self.model {
+            m.chol.reserve(additional);
+            m.points.reserve(additional);
+            m.y_db.reserve(additional);
+            m.h.reserve(additional);
+            m.y_w.reserve(additional);
+            m.h_w.reserve(additional);
+        }
+        if let Some(b) = &mut self.belief {
+            b.w.reserve(additional * b.points.len());
+        }
+    }
+
     fn model(&self) -> Result<&Model> {
         self.model.as_ref().ok_or_else(|| CoreError::InvalidState("the predictor has no measurements: call fit".into()))
     }
@@ -661,27 +679,19 @@ impl ChannelPredictor {
     /// Predicted SNR mean [dB] (Eq. 7) and variance [dB^2] (Eq. 10 if theta is estimated, else
     /// Eq. 11) of the noise-free field at `q`, O(k^2). Variances are clamped at 0 (rounding).
     pub fn predict(&self, q: Point) -> Result<(f64, f64)> {
-        let m = self.model()?;
-        if !(q[0].is_finite() && q[1].is_finite()) {
-            return Err(CoreError::invalid("Q", format!("must be finite, got {q:?}")));
-        }
-        let h = checked_regressor("Q", q, self.config.base_station)?;
-        let w = m.whiten_correlation(q);
-        let (mut w_sq, mut a, mut b) = (0.0, 0.0, [0.0; 2]);
-        for ((v, y), hw) in w.iter().zip(&m.y_w).zip(&m.h_w) {
-            w_sq += v * v;
-            a += v * y;
-            b[0] += v * hw[0];
-            b[1] += v * hw[1];
-        }
-        Ok(Self::mean_var(m, self.theta_estimated(), h, w_sq, a, b))
+        let (m, v) = self.predict_many(&[q])?;
+        Ok((m[0], v[0]))
     }
 
-    /// [`predict`](Self::predict) at many points (parallel over points; deterministic).
+    /// [`predict`](Self::predict) at many points, O(k^2) each: one blocked forward
+    /// substitution with the points as right-hand sides (the belief-grid kernel, so a point of
+    /// the belief grid gets bit-identical values), parallel over blocks; deterministic.
     pub fn predict_many(&self, qs: &[Point]) -> Result<(Vec<f64>, Vec<f64>)> {
-        self.model()?;
-        let r: Vec<(f64, f64)> = qs.par_iter().map(|q| self.predict(*q)).collect::<Result<_>>()?;
-        Ok(r.into_iter().unzip())
+        let m = self.model()?;
+        let mut b = Belief::new("Q", qs.to_vec(), self.config.base_station)?;
+        b.rebuild(m);
+        let est = self.theta_estimated();
+        Ok(b.h.iter().zip(&b.acc).map(|(h, c)| Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]])).unzip())
     }
 
     /// P(Y(q) >= T) = Q((T - mean) / std), the connection-probability factor of Eq. 19, with
@@ -703,7 +713,10 @@ impl ChannelPredictor {
     /// Sets the belief grid (M cells, e.g. `Workspace::grid_points` of a coarse grid) on which
     /// mean and variance maps are kept, O(k^2 M). On error the predictor is unchanged.
     pub fn set_belief_grid(&mut self, points: Vec<Point>) -> Result<()> {
-        let mut b = Belief::new(points, self.config.base_station)?;
+        if points.is_empty() {
+            return Err(CoreError::invalid("points", "the belief grid needs at least one cell"));
+        }
+        let mut b = Belief::new("points", points, self.config.base_station)?;
         if let Some(m) = &self.model {
             b.rebuild(m);
         }
@@ -825,7 +838,7 @@ impl ChannelPredictor {
         let ccc = 1.0 - wc_sq + zc[0] * zc[0] + zc[1] * zc[1];
         let den = ccc.max(0.0) + m.tau;
         let mm = b.m();
-        let mut cross: Vec<f64> = b.points.iter().map(|p| correlation(dist(*p, c), m.beta_m)).collect();
+        let mut cross: Vec<f64> = b.points.iter().map(|p| corr(*p, c, m.beta_m)).collect();
         eliminate(&mut cross, &wc, |i| &b.w[i * mm..]);
         let (mut s, mut n) = (0.0, 0usize);
         for (i, ((x, h), acc)) in cross.iter().zip(&b.h).zip(&b.acc).enumerate() {
