@@ -54,7 +54,8 @@ def data(k: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 
 
 def measure(k: int, side: int, reps_rust: int, reps_numpy: int) -> tuple[float, float, float]:
-    """Median seconds per step (Rust, numpy) at k measurements, and the largest map difference."""
+    """Best-of-reps seconds per step (Rust, numpy) at k measurements (consecutive steps
+    k -> k + reps), and the largest relative map difference between the two."""
     rng = np.random.default_rng(k + side)
     n_extra = max(reps_rust, reps_numpy)
     X, y = data(k + n_extra, rng)
@@ -82,7 +83,7 @@ def measure(k: int, side: int, reps_rust: int, reps_numpy: int) -> tuple[float, 
         check.add(X[i], y[i])
     cm, cv = check.belief_maps()
     diff = max(np.abs(cm.ravel() - nm).max() / np.abs(nm).max(), np.abs(cv.ravel() - nv).max() / nv.max())
-    return float(np.median(rust)), float(np.median(numpy_t)), float(diff)
+    return float(np.min(rust)), float(np.min(numpy_t)), float(diff)
 
 
 def slope(ks, ts) -> float:
@@ -114,14 +115,15 @@ def plot(results: dict[int, list[tuple[int, float, float]]]) -> None:
 
 
 def run(quick: bool) -> str:
-    reps_rust, reps_numpy = (5, 1) if quick else (30, 3)
+    reps_rust, reps_numpy = (5, 2) if quick else (40, 5)
     results: dict[int, list[tuple[int, float, float]]] = {}
     lines = [
         "## Channel prediction: per-step belief update\n",
         "One step = `add` one measurement, then refresh the belief mean (Eq. 7) and variance (Eq. 10) "
         f"maps; theta and alpha estimated (GLS, Eq. 4), beta = {BETA} m given. Rust: incremental "
         "factor, O(k^2 + kM). numpy: rebuild R' and r' and `np.linalg.solve` the full system each "
-        f"step, O(k^3 + k^2 M). Median of {reps_rust} (Rust) / {reps_numpy} (numpy) steps; "
+        f"step, O(k^3 + k^2 M). Best of {reps_rust} (Rust) / {reps_numpy} (numpy) consecutive steps "
+        "(the machine is shared: the minimum is the least disturbed); both include the Python call. "
         "'max rel. diff' compares the two maps.\n",
         "| k | grid | Rust [ms] | numpy [ms] | numpy / Rust | max rel. diff |",
         "|---:|---:|---:|---:|---:|---:|",
