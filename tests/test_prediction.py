@@ -396,3 +396,20 @@ def test_random_configurations(seed, k, beta, noise, theta_given, alpha_given, n
         pred.refit()
     Q = np.random.default_rng(seed + 1).uniform(-2.0, 22.0, (10, 2))
     check_against_brute(pred, X, y, Q, cfg, beta, rtol=1e-7)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.5])
+def test_estimated_beta_is_the_profile_likelihood_estimate_held_until_refit(noise):
+    X, y = sample(14, 45)
+    pred = ca.ChannelPredictor(BS, noise_var=noise)
+    pred.fit(X[:40], y[:40])
+    beta = ca.estimate_beta_ml(X[:40], y[:40], BS, noise_var=noise)
+    assert pred.beta_ == beta
+    cfg = dict(theta=None, alpha=None, noise_var=noise)
+    check_against_brute(pred, X[:40], y[:40], X[:5] + 0.4, cfg, beta)
+    for i in range(40, 45):
+        pred.add(X[i], y[i])
+    assert pred.beta_ == beta
+    pred.refit()
+    assert pred.beta_ == ca.estimate_beta_ml(X, y, BS, noise_var=noise)
+    check_against_brute(pred, X, y, X[:5] + 0.4, cfg, pred.beta_)

@@ -46,6 +46,43 @@ class Workspace:
 # ---- channel ----
 
 # ---- estimation ----
+def estimate_path_loss(
+    X: ArrayLike, y: ArrayLike, base_station: ArrayLike, beta: float | None = None, noise_var: float = 0.0
+) -> tuple[NDArray[np.float64], float]:
+    """``(theta (2,), alpha [dB^2])``: Eq. 4 (GLS) if ``beta`` [m] is given, Eq. 5 (OLS) if None."""
+
+def estimate_beta(
+    X: ArrayLike,
+    y: ArrayLike,
+    base_station: ArrayLike,
+    alpha: float,
+    theta: ArrayLike,
+    weighted: bool = True,
+    bin_width: float | None = None,
+) -> float:
+    """beta [m] from the binned empirical correlation of the residuals (Eq. 6)."""
+
+def empirical_correlation(
+    X: ArrayLike, y: ArrayLike, base_station: ArrayLike, theta: ArrayLike, bin_width: float | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """``(d [m], rho~ [dB^2], n_pairs)`` per non-empty distance bin."""
+
+def estimate_beta_ml(X: ArrayLike, y: ArrayLike, base_station: ArrayLike, noise_var: float = 0.0) -> float:
+    """beta [m] maximising the profile likelihood (theta, alpha maximised out)."""
+
+def profile_log_likelihood(
+    X: ArrayLike, y: ArrayLike, base_station: ArrayLike, beta: float, noise_var: float = 0.0
+) -> float:
+    """Concentrated Gaussian log-likelihood of ``beta`` [m], constants included."""
+
+def estimate_base_station(
+    X: ArrayLike,
+    y: ArrayLike,
+    beta: float | None = None,
+    bounds: ArrayLike | None = None,
+    initial: ArrayLike | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """``(base_station (2,), theta (2,), alpha)``: q_b [m] jointly with theta and alpha."""
 
 # ---- prediction ----
 @final
@@ -85,6 +122,75 @@ class ChannelPredictor:
     def averaged_variance(self, mask: NDArray[np.bool_] | None = None) -> float: ...
 
 # ---- tracking ----
+@final
+class SensingModel:
+    """Sensing noise: variance g(r) = eta (r - r_s)^2 + eps [m^2] along the line of sight, rho g(r) across."""
+
+    def __new__(
+        cls,
+        eta: float | None = ...,
+        eps: float | None = ...,
+        rho: float | None = ...,
+        r_s: float | None = ...,
+    ) -> SensingModel: ...
+    @property
+    def eta(self) -> float: ...
+    @property
+    def eps(self) -> float: ...
+    @property
+    def rho(self) -> float: ...
+    @property
+    def r_s(self) -> float: ...
+    def range_variance(self, r: float) -> float: ...
+    def noise_cov(self, robot: ArrayLike, target: ArrayLike) -> NDArray[np.float64]: ...
+    def info_trace(self, robot: ArrayLike, target: ArrayLike) -> float: ...
+    def __getnewargs__(self) -> tuple[float, float, float, float]: ...
+
+def sensing_noise_cov(
+    robot: ArrayLike,
+    target: ArrayLike,
+    eta: float | None = ...,
+    eps: float | None = ...,
+    rho: float | None = ...,
+    r_s: float | None = ...,
+) -> NDArray[np.float64]: ...
+def sensing_info_trace(
+    robot: ArrayLike,
+    target: ArrayLike,
+    eta: float | None = ...,
+    eps: float | None = ...,
+    rho: float | None = ...,
+    r_s: float | None = ...,
+) -> float: ...
+
+@final
+class PacketDropKalman:
+    """Kalman filter over a packet-dropping link (Eq. 15) with its information form (Eq. 16)."""
+
+    def __new__(cls, A: ArrayLike, process_cov: ArrayLike, x0: ArrayLike, P0: ArrayLike) -> PacketDropKalman: ...
+    def step(
+        self, z: ArrayLike, meas_cov: ArrayLike, received: bool
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def predict(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def expected_innovation(self, meas_cov: ArrayLike, p_connect: float) -> NDArray[np.float64]: ...
+    def expected_information(self, meas_cov: ArrayLike, p_connect: float) -> NDArray[np.float64]: ...
+    @property
+    def x(self) -> NDArray[np.float64]: ...
+    @property
+    def P(self) -> NDArray[np.float64]: ...
+    @property
+    def trace_p(self) -> float: ...
+    @property
+    def information(self) -> NDArray[np.float64]: ...
+    @property
+    def A(self) -> NDArray[np.float64]: ...
+    @property
+    def process_cov(self) -> NDArray[np.float64]: ...
+    def __getnewargs__(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+    def __getstate__(self) -> NDArray[np.float64]: ...
+    def __setstate__(self, state: ArrayLike) -> None: ...
 
 # ---- planning ----
 

@@ -8,8 +8,10 @@
 
 mod convert;
 mod error;
+mod estimation;
 mod geometry;
 mod prediction;
+mod tracking;
 
 use pyo3::prelude::*;
 
@@ -19,6 +21,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     geometry::register(m)?;
+    estimation::register(m)?;
     prediction::register(m)?;
+    tracking::register(m)?;
     Ok(())
 }

@@ -411,3 +411,24 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn estimated_beta_is_the_profile_likelihood_estimate_held_until_refit() {
+    for noise in [0.0, 0.5] {
+        let (pts, y) = data(13, 45);
+        let cfg = PredictorConfig { beta_m: None, ..config(None, None, 1.0, noise) };
+        let mut p = ChannelPredictor::new(cfg).unwrap();
+        p.fit(&pts[..40], &y[..40]).unwrap();
+        let b = estimate_beta_ml(&pts[..40], &y[..40], BS, noise).unwrap();
+        assert_eq!(p.beta_m(), b);
+        let mut same = ChannelPredictor::new(config(None, None, b, noise)).unwrap();
+        same.fit(&pts[..40], &y[..40]).unwrap();
+        assert_eq!(p.predict([5.0, 5.0]).unwrap(), same.predict([5.0, 5.0]).unwrap());
+        for i in 40..45 {
+            p.add(pts[i], y[i]).unwrap();
+        }
+        assert_eq!(p.beta_m(), b);
+        p.refit().unwrap();
+        assert_eq!(p.beta_m(), estimate_beta_ml(&pts, &y, BS, noise).unwrap());
+    }
+}
