@@ -37,13 +37,42 @@ def gls(X, y, beta, ratio, theta=None):
     return np.asarray(theta, float), float(r @ np.linalg.solve(Rp, r)) / len(X)
 
 
+def ml_alpha(X, y, beta, noise):
+    """Exact ML alpha of R = alpha R' + noise I with theta profiled out by GLS, searched where
+    estimation.gls documents it: [1e-8, 1e4] x the OLS residual variance (a best point at an end
+    returns that end). Dense log grid of the likelihood, then the root of the score
+    d loglik / d alpha = (1/2) [s^T R' s - tr(R^-1 R')], s = R^-1 r (envelope theorem)."""
+    Rp, H = corr(X, X, beta), regressor(X)
+    r_ols = y - H @ np.linalg.lstsq(H, y, rcond=None)[0]
+    lo, hi = math.log(1e-8 * (r_ols @ r_ols) / len(X)), math.log(1e4 * (r_ols @ r_ols) / len(X))
+
+    def parts(u):
+        R = math.exp(u) * Rp + noise * np.eye(len(X))
+        Ri = np.linalg.inv(R)
+        theta = np.linalg.solve(H.T @ Ri @ H, H.T @ Ri @ y)
+        s = Ri @ (y - H @ theta)
+        loglik = -0.5 * (np.linalg.slogdet(R)[1] + s @ R @ s)
+        return loglik, s @ Rp @ s - np.trace(Ri @ Rp)
+
+    grid = np.linspace(lo, hi, 200)
+    ll = [parts(u)[0] for u in grid]
+    i = int(np.argmax(ll))
+    if i in (0, len(grid) - 1):
+        return math.exp(grid[i])
+    return math.exp(brentq(lambda u: parts(u)[1], grid[i - 1], grid[i + 1], xtol=1e-13, rtol=1e-14))
+
+
 def reference_params(X, y, beta, noise, theta=None, alpha=None):
-    """theta and alpha as the predictor defines them; with a nugget and alpha estimated, alpha
-    solves alpha = (1/k) r^T (R' + noise/alpha I)^-1 r (found here by Brent's method)."""
+    """theta and alpha as the predictor defines them at a fit: alpha given; Eq. 4 (closed form)
+    without a nugget; with a nugget the exact ML alpha (theta estimated) or the root of
+    alpha = (1/k) r^T (R' + noise/alpha I)^-1 r (theta given), each found here independently."""
     if alpha is not None:
         return gls(X, y, beta, noise / alpha, theta)[0], alpha
     if noise == 0.0:
         return gls(X, y, beta, 0.0, theta)
+    if theta is None:
+        a = ml_alpha(X, y, beta, noise)
+        return gls(X, y, beta, noise / a, None)[0], a
     f = lambda u: math.log(gls(X, y, beta, noise / math.exp(u), theta)[1]) - u  # noqa: E731
     u = brentq(f, math.log(noise) - 30.0, math.log(noise) + 30.0, xtol=1e-14, rtol=1e-14)
     return gls(X, y, beta, noise / math.exp(u), theta)[0], math.exp(u)
@@ -87,6 +116,12 @@ def make(cfg, beta=7.0):
 def check_against_brute(pred, X, y, Q, cfg, beta, rtol=1e-8):
     theta = None if cfg["theta"] is None else np.asarray(cfg["theta"])
     th, al = reference_params(X, y, beta, cfg["noise_var"], theta, cfg["alpha"])
+    if cfg["alpha"] is None and cfg["noise_var"] > 0 and theta is None:
+        # The ML alpha comes from an optimiser (estimation.gls, Brent on log alpha, tol 1e-7):
+        # compare it at that tolerance, then everything else given the predictor's alpha.
+        np.testing.assert_allclose(pred.alpha_, al, rtol=1e-6)
+        al = pred.alpha_
+        th = gls(X, y, beta, cfg["noise_var"] / al)[0]
     np.testing.assert_allclose(pred.theta_, th, rtol=rtol)
     np.testing.assert_allclose(pred.alpha_, al, rtol=rtol)
     mean, var = pred.predict(Q)
@@ -132,23 +167,18 @@ def test_k_adds_equal_one_batch_fit(cfg):
     check_against_brute(inc, X, y, Q, cfg, 7.0)
 
 
-def test_adds_between_refits_hold_the_nugget_alpha():
-    cfg = dict(theta=None, alpha=None, noise_var=0.5)
+@pytest.mark.parametrize("theta", [None, (-12.0, 2.8)])
+def test_adds_between_refits_hold_the_nugget_alpha(theta):
+    cfg = dict(theta=theta, alpha=None, noise_var=0.5)
     X, y = sample(4, 40)
     pred = make(cfg)
     pred.fit(X[:20], y[:20])
     held = pred.alpha_
     for i in range(20, 40):
         pred.add(X[i], y[i])
-    # Exact for R = alpha (R' + noise/held I) with alpha the current Eq. 4 estimate.
-    th, al = gls(X, y, 7.0, 0.5 / held)
-    np.testing.assert_allclose(pred.theta_, th, rtol=1e-8)
-    np.testing.assert_allclose(pred.alpha_, al, rtol=1e-8)
-    Q = X[:5] + 0.3
-    bm, bv = brute_predict(X, y, Q, 7.0, 0.5 * al / held, th, al, True)
-    mean, var = pred.predict(Q)
-    np.testing.assert_allclose(mean, bm, rtol=1e-8)
-    np.testing.assert_allclose(var, bv, rtol=1e-8)
+    assert pred.alpha_ == held
+    # Exact for R = held R' + noise I; a GLS theta still follows every measurement.
+    check_against_brute(pred, X, y, X[:5] + 0.3, dict(theta=theta, alpha=held, noise_var=0.5), 7.0)
 
 
 def test_belief_maps_for_points_and_workspace():
@@ -381,7 +411,12 @@ def test_random_configurations(seed, k, beta, noise, theta_given, alpha_given, n
     assume(d.min() > 0.2)  # well-posed systems: the reference solves them densely
     cfg = dict(theta=(-12.0, 2.8) if theta_given else None, alpha=3.0 if alpha_given else None, noise_var=noise)
     pred = make(cfg, beta=beta)
-    if cfg["alpha"] is None and noise > 0 and not nugget_alpha_exists(X[:k], y[:k], cfg["theta"], noise):
+    if (
+        cfg["alpha"] is None
+        and noise > 0
+        and theta_given
+        and not nugget_alpha_exists(X[:k], y[:k], cfg["theta"], noise)
+    ):
         with pytest.raises(ValueError, match="noise_var"):
             pred.fit(X[:k], y[:k])
         return
@@ -389,7 +424,7 @@ def test_random_configurations(seed, k, beta, noise, theta_given, alpha_given, n
     for i in range(k, k + n_add):
         pred.add(X[i], y[i])
     if cfg["alpha"] is None and noise > 0:
-        if not nugget_alpha_exists(X, y, cfg["theta"], noise):
+        if theta_given and not nugget_alpha_exists(X, y, cfg["theta"], noise):
             with pytest.raises(ValueError, match="noise_var"):
                 pred.refit()
             return

@@ -34,12 +34,16 @@
 //! `|y~|^2 - ...` cancellation); theta (Eq. 4) and `alpha = |y~ - H~ theta|^2 / k` (Eq. 4)
 //! follow in O(1).
 //!
-//! **Nugget and alpha.** `tau = noise_var / alpha` enters the factor, so with alpha estimated
-//! it is held at its value at the last fit/refit (`alpha_factor`) until the next refit. At a
-//! fit/refit alpha solves the self-consistent Eq. 4,
-//! `alpha = (1/k) (Y - H theta)^T (R' + (noise_var / alpha) I)^-1 (Y - H theta)`
-//! (a 1-D root, a few O(k^3) factorisations); between refits the measurement noise in the
-//! model is `alpha tau = noise_var alpha / alpha_factor`. Without a nugget nothing is held.
+//! **Nugget and alpha.** `tau = noise_var / alpha` enters the factor, so with a nugget an
+//! estimated alpha is estimated at each fit/refit and *held* (with beta) until the next
+//! refit; theta is still updated in O(1) (GLS with the held alpha), and between refits the
+//! predictor is exact for `R = alpha R' + noise_var I` with that alpha. At a fit/refit:
+//! theta estimated: alpha is the exact ML estimate of [`crate::estimation::gls`] (the
+//! likelihood of `alpha R' + noise_var I`, theta profiled out, as `estimate_path_loss`);
+//! theta given: alpha solves the self-consistent Eq. 4,
+//! `alpha = (1/k) (Y - H theta)^T (R' + (noise_var / alpha) I)^-1 (Y - H theta)` (a 1-D root,
+//! a few O(k^3) factorisations). Without a nugget alpha is Eq. 4's closed form, updated in
+//! O(1) with every measurement, and nothing is held.
 //!
 //! **beta** is given or estimated by [`crate::estimation::estimate_beta_ml`] (profile
 //! likelihood) at every fit/refit; adding a measurement keeps it.
@@ -48,7 +52,7 @@ use rayon::prelude::*;
 
 use crate::channel::{checked_regressor, correlation};
 use crate::error::{CoreError, Result, check_finite, check_non_negative, check_positive};
-use crate::estimation::estimate_beta_ml;
+use crate::estimation::{estimate_beta_ml, gls};
 use crate::geometry::{Point, dist};
 use crate::linalg::Cholesky;
 
@@ -214,7 +218,17 @@ impl Model {
             ([t0, t1], t[2][2] * t[2][2])
         };
         self.theta = theta;
-        self.alpha_db2 = config.alpha_db2.unwrap_or(rss / self.k() as f64);
+        self.alpha_db2 = match config.alpha_db2 {
+            Some(a) => a,
+            None if self.tau > 0.0 => self.alpha_factor_db2,
+            None => rss / self.k() as f64,
+        };
+    }
+
+    /// Eq. 4's closed form `|y~ - H~ theta|^2 / k` in the metric of the current factor.
+    fn eq4_alpha(&self, theta_given: bool) -> f64 {
+        let rss = if theta_given { self.rss_given } else { self.tri[2][2] * self.tri[2][2] };
+        rss / self.k() as f64
     }
 
     /// Whether theta and alpha are estimable from the current measurements.
@@ -485,6 +499,10 @@ impl ChannelPredictor {
         let model = match (c.alpha_db2, c.noise_var_db2 > 0.0) {
             (Some(a), _) => self.build_model(points, y_db, h, beta, a)?,
             (None, false) => self.build_model(points, y_db, h, beta, 1.0)?,
+            (None, true) if c.theta.is_none() => {
+                let a = gls(points, y_db, c.base_station, beta, c.noise_var_db2)?.alpha_db2;
+                self.build_model(points, y_db, h, beta, check_positive("alpha", a)?)?
+            }
             (None, true) => self.alpha_fixed_point(points, y_db, h, beta)?,
         };
         let mut belief = self.belief.clone();
@@ -510,14 +528,15 @@ impl ChannelPredictor {
         Ok(m)
     }
 
-    /// alpha with a nugget: the root of F(u) = ln g(e^u) - u, g(alpha) = Eq. 4 with
-    /// tau = noise_var / alpha (F decreases in u), by a bracketed secant in log alpha.
+    /// alpha with a nugget and theta given: the root of F(u) = ln g(e^u) - u, g(alpha) = Eq. 4
+    /// with tau = noise_var / alpha (F decreases in u: g(alpha) / alpha falls from
+    /// |Y - H theta|^2 / (k noise_var) at alpha -> 0 to 0), by a bracketed secant in log alpha.
     fn alpha_fixed_point(&self, points: &[Point], y_db: &[f64], h: &[[f64; 2]], beta: f64) -> Result<Model> {
         let s = self.config.noise_var_db2;
         // Start: the residual variance with a huge alpha (tau -> 0 relative to R').
         let mut m = self.build_model(points, y_db, h, beta, s * 1e6)?;
-        let f = |m: &Model| m.alpha_db2.ln() - m.alpha_factor_db2.ln();
-        let mut u = m.alpha_db2.ln();
+        let f = |m: &Model| m.eq4_alpha(true).ln() - m.alpha_factor_db2.ln();
+        let mut u = m.eq4_alpha(true).ln();
         let mut lo: Option<(f64, f64)> = None; // (u, F) with F > 0
         let mut hi: Option<(f64, f64)> = None; // (u, F) with F < 0
         let mut prev: Option<(f64, f64)> = None;
@@ -562,8 +581,9 @@ impl ChannelPredictor {
         Err(CoreError::InvalidState("the alpha estimate with a nugget did not converge in 200 steps".into()))
     }
 
-    /// Adds one measurement `y_db` [dB] at `q` [m]: O(k^2 + kM); beta (and the alpha inside
-    /// the nugget) held, theta/alpha (if estimated) updated in O(1). Before any fit this is a
+    /// Adds one measurement `y_db` [dB] at `q` [m]: O(k^2 + kM). beta is held; theta (if
+    /// estimated) and, without a nugget, alpha (if estimated) are updated in O(1); with a nugget
+    /// an estimated alpha is held until the next refit (module docs). Before any fit this is a
     /// fit with one measurement. On error the predictor is unchanged.
     pub fn add(&mut self, q: Point, y_db: f64) -> Result<()> {
         if self.model.is_none() {
@@ -802,11 +822,10 @@ impl ChannelPredictor {
 
     /// sigma^2_{k+1,ave} (Sec. III-A): the mean over the selected belief cells of the variance
     /// after one more measurement at `c` (beta, alpha held):
-    /// `var_{k+1}(q) = var_k(q) - C_k(q,c)^2 / (C_k(c,c) + noise)`, with the posterior
+    /// `var_{k+1}(q) = var_k(q) - C_k(q,c)^2 / (C_k(c,c) + noise_var)`, with the posterior
     /// covariance `C_k(q,c) = alpha [r'(q,c) - w(q)^T w(c) (+ g(q)^T (H~^T H~)^-1 g(c) for
-    /// Eq. 10)]` and `noise = alpha tau` (= noise_var except between refits of an estimated
-    /// alpha with a nugget). A candidate at an already-measured position without a nugget adds
-    /// nothing. O(kM) per candidate.
+    /// Eq. 10)]`. A candidate at an already-measured position without a nugget adds nothing.
+    /// O(kM) per candidate.
     pub fn averaged_variance_after(&self, c: Point, weights: Option<&[bool]>) -> Result<f64> {
         self.check_weights(weights)?;
         self.avg_after(c, weights)

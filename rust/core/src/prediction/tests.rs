@@ -57,7 +57,10 @@ impl Brute {
             [t[0], t[1]]
         });
         let resid = &yv - &hm * DVector::from_column_slice(&theta);
-        let alpha = p.config().alpha_db2.unwrap_or_else(|| (resid.transpose() * &rp_inv * &resid)[0] / k as f64);
+        // With a nugget an estimated alpha is held (tested on its own below).
+        let alpha = p.config().alpha_db2.unwrap_or_else(|| {
+            if tau > 0.0 { p.alpha_in_factor_db2() } else { (resid.transpose() * &rp_inv * &resid)[0] / k as f64 }
+        });
         let r = rp * alpha;
         let rinv_resid = r.clone().lu().solve(&resid).unwrap();
         Self { theta, alpha, rinv_resid, r, hm, pts: pts.to_vec(), beta, estimated: p.theta_estimated() }
@@ -174,25 +177,43 @@ fn incremental_adds_equal_a_batch_fit_exactly() {
 
 #[test]
 fn nugget_alpha_is_held_between_refits_and_refit_restores_the_batch_fit() {
-    let cfg = config(None, None, 7.0, 0.5);
-    let (pts, y) = data(12, 40);
-    let mut inc = ChannelPredictor::new(cfg).unwrap();
-    inc.fit(&pts[..20], &y[..20]).unwrap();
-    let held = inc.alpha_in_factor_db2();
-    for i in 20..40 {
-        inc.add(pts[i], y[i]).unwrap();
+    for theta in [None, Some([-12.0, 2.8])] {
+        let cfg = config(theta, None, 7.0, 0.5);
+        let (pts, y) = data(12, 40);
+        let mut inc = ChannelPredictor::new(cfg).unwrap();
+        inc.fit(&pts[..20], &y[..20]).unwrap();
+        let held = inc.alpha_db2();
+        assert_eq!(inc.alpha_in_factor_db2(), held);
+        let theta0 = inc.theta();
+        for i in 20..40 {
+            inc.add(pts[i], y[i]).unwrap();
+        }
+        assert_eq!(inc.alpha_db2(), held);
+        if theta.is_none() {
+            assert_ne!(inc.theta(), theta0); // GLS theta still follows the data
+        }
+        // Between refits the predictor is exact for R = held R' + noise I.
+        let b = Brute::new(&inc);
+        assert_relative_eq!(b.theta[0], inc.theta()[0], max_relative = 1e-10);
+        let (m, v) = inc.predict([4.0, 4.0]).unwrap();
+        let (mb, vb) = b.predict([4.0, 4.0]);
+        assert_relative_eq!(m, mb, max_relative = 1e-10);
+        assert_relative_eq!(v, vb, max_relative = 1e-8);
+        inc.refit().unwrap();
+        let mut batch = ChannelPredictor::new(cfg).unwrap();
+        batch.fit(&pts, &y).unwrap();
+        assert_eq!(inc, batch);
     }
-    assert_eq!(inc.alpha_in_factor_db2(), held);
-    // Between refits the predictor is exact for R = alpha (R' + noise / held I).
-    let b = Brute::new(&inc);
-    let (m, v) = inc.predict([4.0, 4.0]).unwrap();
-    let (mb, vb) = b.predict([4.0, 4.0]);
-    assert_relative_eq!(m, mb, max_relative = 1e-10);
-    assert_relative_eq!(v, vb, max_relative = 1e-8);
-    inc.refit().unwrap();
-    let mut batch = ChannelPredictor::new(cfg).unwrap();
-    batch.fit(&pts, &y).unwrap();
-    assert_eq!(inc, batch);
+}
+
+#[test]
+fn nugget_alpha_with_theta_estimated_is_the_gls_ml_estimate() {
+    let p = fitted(config(None, None, 7.0, 0.8), 4, 30);
+    let (pts, y) = p.measurements();
+    let ml = gls(pts, y, BS, 7.0, 0.8).unwrap();
+    assert_eq!(p.alpha_db2(), ml.alpha_db2);
+    assert_relative_eq!(p.theta()[0], ml.theta[0], max_relative = 1e-10);
+    assert_relative_eq!(p.theta()[1], ml.theta[1], max_relative = 1e-10);
 }
 
 #[test]
