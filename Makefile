@@ -13,7 +13,7 @@ export CARGO_TERM_COLOR := never
 $(VENV)/.base: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "maturin>=1.9.4,<2" numpy "gymnasium>=1.4,<2" matplotlib tqdm pyyaml pytest hypothesis ruff mypy scipy
+	$(PY) -m pip install -q "maturin>=1.9.4,<2" numpy "gymnasium>=1.4,<2" matplotlib tqdm pyyaml pytest hypothesis ruff mypy scipy threadpoolctl
 	touch $@
 
 $(VENV)/.train: $(VENV)/.base

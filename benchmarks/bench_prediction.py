@@ -14,11 +14,17 @@ Both compute the same maps; the table reports their largest difference as a chec
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 
 import commaware as ca
 import numpy as np
+
+try:  # numpy's multi-threaded BLAS can be slower than one thread on a small, busy machine
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover - optional
+    threadpool_limits = None
 
 BS = np.array([30.0, 30.0])
 BETA = 10.0
@@ -53,9 +59,10 @@ def data(k: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return X, y
 
 
-def measure(k: int, side: int, reps_rust: int, reps_numpy: int) -> tuple[float, float, float]:
+def measure(k: int, side: int, reps_rust: int, reps_numpy: int) -> tuple[float, float, str, float]:
     """Best-of-reps seconds per step (Rust, numpy) at k measurements (consecutive steps
-    k -> k + reps), and the largest relative map difference between the two."""
+    k -> k + reps), numpy's BLAS threads of its best time, and the largest relative map
+    difference between the two."""
     rng = np.random.default_rng(k + side)
     n_extra = max(reps_rust, reps_numpy)
     X, y = data(k + n_extra, rng)
@@ -70,11 +77,16 @@ def measure(k: int, side: int, reps_rust: int, reps_numpy: int) -> tuple[float, 
         pred.add(X[i], y[i])
         pred.belief_maps()
         rust.append(time.perf_counter() - t0)
-    numpy_t = []
-    for i in range(k, k + reps_numpy):
-        t0 = time.perf_counter()
-        nm, nv = numpy_maps(X[: i + 1], y[: i + 1], G)
-        numpy_t.append(time.perf_counter() - t0)
+    numpy_t, best_threads = np.inf, "default"
+    for threads in ("default", 1) if threadpool_limits is not None else ("default",):
+        ctx = contextlib.nullcontext() if threads == "default" else threadpool_limits(limits=threads)
+        with ctx:
+            for i in range(k, k + reps_numpy):
+                t0 = time.perf_counter()
+                nm, nv = numpy_maps(X[: i + 1], y[: i + 1], G)
+                t = time.perf_counter() - t0
+                if t < numpy_t:
+                    numpy_t, best_threads = t, str(threads)
     # Same state (k + reps_numpy measurements) on both sides: compare the maps.
     check = ca.ChannelPredictor(BS, beta=BETA)
     check.fit(X[:k], y[:k])
@@ -83,7 +95,7 @@ def measure(k: int, side: int, reps_rust: int, reps_numpy: int) -> tuple[float, 
         check.add(X[i], y[i])
     cm, cv = check.belief_maps()
     diff = max(np.abs(cm.ravel() - nm).max() / np.abs(nm).max(), np.abs(cv.ravel() - nv).max() / nv.max())
-    return float(np.min(rust)), float(np.min(numpy_t)), float(diff)
+    return float(np.min(rust)), float(numpy_t), best_threads, float(diff)
 
 
 def slope(ks, ts) -> float:
@@ -103,6 +115,9 @@ def plot(results: dict[int, list[tuple[int, float, float]]]) -> None:
         ks = [r[0] for r in rows]
         ax.loglog(ks, [r[1] * 1e3 for r in rows], marker=marker, label=f"Rust incremental, {side}x{side}")
         ax.loglog(ks, [r[2] * 1e3 for r in rows], marker=marker, ls="--", label=f"numpy re-solve, {side}x{side}")
+    ks = np.array([r[0] for r in results[SIDES[0]]], float)
+    t0 = results[SIDES[0]][0][1] * 1e3
+    ax.loglog(ks, t0 * ks / ks[0], color="0.6", lw=0.8, ls=":", label="proportional to k")
     ax.set_xlabel("measurements k")
     ax.set_ylabel("time per step [ms]")
     ax.set_title("add one measurement + refresh belief mean & variance")
@@ -124,16 +139,20 @@ def run(quick: bool) -> str:
         "factor, O(k^2 + kM). numpy: rebuild R' and r' and `np.linalg.solve` the full system each "
         f"step, O(k^3 + k^2 M). Best of {reps_rust} (Rust) / {reps_numpy} (numpy) consecutive steps "
         "(the machine is shared: the minimum is the least disturbed); both include the Python call. "
+        "numpy runs with its default BLAS threads and, where threadpoolctl is installed, also with one; "
+        "the table keeps the faster. Rust's `add` runs on one thread. "
         "'max rel. diff' compares the two maps.\n",
-        "| k | grid | Rust [ms] | numpy [ms] | numpy / Rust | max rel. diff |",
-        "|---:|---:|---:|---:|---:|---:|",
+        "| k | grid | Rust [ms] | numpy [ms] | numpy BLAS threads | numpy / Rust | max rel. diff |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for side in SIDES:
         results[side] = []
         for k in KS:
-            tr, tn, diff = measure(k, side, reps_rust, reps_numpy)
+            tr, tn, threads, diff = measure(k, side, reps_rust, reps_numpy)
             results[side].append((k, tr, tn))
-            lines.append(f"| {k} | {side}x{side} | {tr * 1e3:.3f} | {tn * 1e3:.1f} | {tn / tr:.0f}x | {diff:.1e} |")
+            lines.append(
+                f"| {k} | {side}x{side} | {tr * 1e3:.3f} | {tn * 1e3:.1f} | {threads} | {tn / tr:.0f}x | {diff:.1e} |"
+            )
     lines.append("")
     for side in SIDES:
         rows = results[side]

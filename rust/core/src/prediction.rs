@@ -505,10 +505,12 @@ impl ChannelPredictor {
             }
             (None, true) => self.alpha_fixed_point(points, y_db, h, beta)?,
         };
-        let mut belief = self.belief.clone();
-        if let Some(b) = &mut belief {
-            b.rebuild(&model);
-        }
+        // A fresh grid state (not a clone: the old rows would only be overwritten).
+        let belief = self.belief.as_ref().map(|b| {
+            let mut fresh = Belief { points: b.points.clone(), h: b.h.clone(), w: Vec::new(), acc: Vec::new() };
+            fresh.rebuild(&model);
+            fresh
+        });
         self.model = Some(model);
         self.belief = belief;
         Ok(())
