@@ -775,6 +775,12 @@ impl ChannelPredictor {
         self.maps(false)
     }
 
+    /// `(belief_mean, belief_var)`, or an error before a fit or without a belief grid.
+    pub fn belief_maps(&self) -> Result<(Vec<f64>, Vec<f64>)> {
+        self.belief()?;
+        Ok((self.belief_mean(), self.belief_var()))
+    }
+
     /// sigma^2_{k,ave}: mean of the belief variance over the cells selected by `weights`
     /// (e.g. the free mask; `None`: all cells). NaN before a fit, without a grid, or if no cell
     /// is selected.

@@ -176,8 +176,7 @@ impl PyChannelPredictor {
 
     /// `(mean [dB], var [dB^2])` on the belief grid: `(ny, nx)` for a Workspace grid, else `(M,)`.
     fn belief_maps<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        core(self.inner.try_averaged_variance(None))?; // fitted, with a grid
-        let (m, v) = py.detach(|| (self.inner.belief_mean(), self.inner.belief_var()));
+        let (m, v) = core(py.detach(|| self.inner.belief_maps()))?;
         Ok(match self.grid_shape {
             Some((ny, nx)) => (convert::to_py2(py, m, ny, nx).into_any(), convert::to_py2(py, v, ny, nx).into_any()),
             None => (convert::to_py1(py, m).into_any(), convert::to_py1(py, v).into_any()),
