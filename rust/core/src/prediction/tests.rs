@@ -423,6 +423,14 @@ proptest! {
         batch.set_belief_grid(grid(5)).unwrap();
         batch.fit(&pts, &y).unwrap();
         prop_assert_eq!(&inc, &batch);
+        if noise == 0.0 {
+            // Zero-nugget kriging interpolates its samples.
+            let (m, v) = batch.predict_many(&pts).unwrap();
+            for i in 0..pts.len() {
+                prop_assert!((m[i] - y[i]).abs() <= 1e-8 * y[i].abs(), "mean {} vs sample {}", m[i], y[i]);
+                prop_assert!(v[i] <= 1e-8 * 3.0, "variance {} at a sample", v[i]);
+            }
+        }
         let b = Brute::new(&batch);
         for (q, (m, v)) in grid(5).iter().zip(batch.belief_mean().into_iter().zip(batch.belief_var())) {
             prop_assert!(v >= 0.0);
