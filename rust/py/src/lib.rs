@@ -11,6 +11,7 @@ mod convert;
 mod error;
 mod estimation;
 mod geometry;
+mod prediction;
 mod sim;
 mod tracking;
 
@@ -24,6 +25,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     geometry::register(m)?;
     channel::register(m)?;
     estimation::register(m)?;
+    prediction::register(m)?;
     tracking::register(m)?;
     sim::register(m)?;
     Ok(())

@@ -302,6 +302,10 @@ fn render_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> 
     let p = r.target_cov;
     d.set_item("target_cov", convert::to_py2(py, vec![p[0][0], p[0][1], p[1][0], p[1][1]], 2, 2))?;
     d.set_item("t", r.t)?;
+    d.set_item("predictor_theta", (r.predictor_theta[0], r.predictor_theta[1]))?;
+    d.set_item("predictor_alpha", r.predictor_alpha_db2)?;
+    d.set_item("predictor_beta", r.predictor_beta_m)?;
+    d.set_item("predictor_noise_var", r.predictor_noise_var_db2)?;
     Ok(d)
 }
 

@@ -165,6 +165,14 @@ pub struct RenderState {
     pub target_cov: Mat2,
     /// Step t.
     pub t: usize,
+    /// The predictor's theta (estimated or given), alpha [dB^2], beta [m] and nugget [dB^2].
+    pub predictor_theta: [f64; 2],
+    /// alpha [dB^2] of the predictor.
+    pub predictor_alpha_db2: f64,
+    /// beta [m] of the predictor.
+    pub predictor_beta_m: f64,
+    /// Nugget [dB^2] of the predictor.
+    pub predictor_noise_var_db2: f64,
 }
 
 /// The state of one episode (not `Clone`: the random generators are not).
@@ -679,6 +687,10 @@ impl Sim {
             target_estimate: ep.kf.x(),
             target_cov: ep.kf.p(),
             t: ep.t,
+            predictor_theta: ep.predictor.theta(),
+            predictor_alpha_db2: ep.predictor.alpha_db2(),
+            predictor_beta_m: ep.predictor.beta_m(),
+            predictor_noise_var_db2: ep.predictor.noise_var_db2(),
         })
     }
 }
