@@ -17,7 +17,7 @@ $(VENV)/.base: pyproject.toml
 	touch $@
 
 $(VENV)/.train: $(VENV)/.base
-	$(PY) -m pip install -q torch "stable-baselines3>=2.9" tensorboard
+	$(PY) -m pip install -q torch "stable-baselines3>=2.9" tensorboard moviepy
 	touch $@
 
 setup: $(VENV)/.base build
