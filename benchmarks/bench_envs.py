@@ -44,9 +44,8 @@ def sweep_actions(n: int, x=(0.0, 50.0), u_max: float = 1.0, start=(0.25, 0.25))
 
 def _single_env_rates(quick: bool) -> dict:
     """Runs in the child process (RAYON_NUM_THREADS=1)."""
-    import gymnasium as gym
-
     import commaware as ca
+    import gymnasium as gym
 
     actions = sweep_actions(STEPS)
     episodes = 1 if quick else 3
@@ -74,7 +73,30 @@ def _single_env_rates(quick: bool) -> dict:
             sim.reset(ep)
         reset_s = (time.perf_counter() - t0) / episodes
         out[env_id] = {"env": STEPS / best_env, "sim": STEPS / best_sim, "reset_ms": 1e3 * reset_s, "k_end": k_end}
+    out["predictor_share_s"] = predictor_time(env)
     return out
+
+
+def predictor_time(env) -> float:
+    """Seconds per step spent in ChannelPredictor.predict (one point) + add for the episode just run."""
+    import commaware as ca
+
+    s = env.unwrapped.render_state()
+    sc = env.unwrapped.scenario.to_dict()
+    x = np.asarray(s["measurements"])
+    res = sc["resolution"]
+    y = s["truth_snr_db"][(x[:, 1] / res).astype(int), (x[:, 0] / res).astype(int)]
+    pred = ca.ChannelPredictor(
+        sc["base_station"], alpha=s["predictor_alpha"], beta=s["predictor_beta"], noise_var=s["predictor_noise_var"]
+    )
+    pred.set_belief_grid(ca.Workspace(x=sc["x"], y=sc["y"], resolution=(sc["x"][1] - sc["x"][0]) / 32))
+    n0 = round(sc["prior_fraction"] * s["truth_snr_db"].size)
+    pred.fit(x[:n0], y[:n0])
+    t0 = time.perf_counter()
+    for i in range(n0, len(x)):
+        pred.predict(x[i : i + 1])
+        pred.add(x[i], float(y[i]))
+    return (time.perf_counter() - t0) / STEPS
 
 
 def single_env_rates(quick: bool) -> dict:
@@ -85,9 +107,8 @@ def single_env_rates(quick: bool) -> dict:
 
 
 def vector_rates(quick: bool, env_id: str = "commaware/TargetTracking-v0") -> list[tuple[int, int, float]]:
-    import gymnasium as gym
-
     import commaware  # noqa: F401  (registers the ids)
+    import gymnasium as gym
 
     cores = os.cpu_count() or 1
     n_envs = 2 * cores
@@ -146,10 +167,9 @@ class NumpyKriging:
 
 def numpy_episode(quick: bool, env_id: str = "commaware/TargetTracking-v0"):
     """The same episode with the numpy re-solve; returns (numpy s/step, rust s/step, max map difference)."""
+    import commaware  # noqa: F401  (registers the ids)
     import gymnasium as gym
     from scipy.special import erfc
-
-    import commaware  # noqa: F401  (registers the ids)
 
     steps = 100 if quick else STEPS
     actions = sweep_actions(steps)
@@ -205,8 +225,16 @@ def run(quick: bool = False) -> str:
         "| id | env steps/s (gymnasium.make) | Sim steps/s (no wrappers) | reset [ms] | k at the end |",
         "|---|---:|---:|---:|---:|",
     ]
+    share = single.pop("predictor_share_s")
     for env_id, r in single.items():
         lines.append(f"| `{env_id}` | {r['env']:,.0f} | {r['sim']:,.0f} | {r['reset_ms']:.1f} | {r['k_end']} |")
+    tt = single["commaware/TargetTracking-v0"]["sim"]
+    lines += [
+        "",
+        f"Of the {1e6 / tt:,.0f} us of a `TargetTracking-v0` step (bare `Sim`), {1e6 * share:,.0f} us "
+        f"({100 * share * tt:.0f} %) are `ChannelPredictor.predict` at q' + `ChannelPredictor.add` "
+        "(O(k^2 + kM), timed through the Python API on the same measurements).",
+    ]
     rows = vector_rates(quick)
     base = rows[0][2]
     lines += [
