@@ -377,6 +377,17 @@ def test_rgb_array_rendering():
     env.close()
 
 
+def test_human_rendering_draws_without_error():
+    import matplotlib
+
+    matplotlib.use("Agg")  # headless: the figure is drawn, no window opens
+    env = gym.make("commaware/ChannelLearning-v0", render_mode="human", **SMALL)
+    env.reset(seed=0)
+    assert env.render() is None
+    env.step(env.action_space.sample())
+    env.close()
+
+
 def test_record_video(tmp_path):
     pytest.importorskip("moviepy")
     env = gym.make("commaware/TargetTracking-v0", render_mode="rgb_array", max_episode_steps=4, **SMALL)

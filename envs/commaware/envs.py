@@ -182,7 +182,8 @@ class ChannelLearningEnv(_CommAwareEnv):
     ## Episode End
 
     Never terminates. Truncated after ``max_episode_steps`` (200) by the ``TimeLimit`` of the
-    registration.
+    registration (``gymnasium.make(..., max_episode_steps=n)`` changes it; the native vector env
+    truncates itself at the same key).
 
     ## Arguments
 
