@@ -28,12 +28,19 @@
 //!   honest). The robot starts in a random free cell unless `robot_start` is given.
 //! - The predictor estimates theta (GLS, Eq. 4, updated incrementally; the variance is Eq. 10)
 //!   and knows alpha and beta (Fig. 2: errors in the shadowing parameters matter much less than
-//!   in theta). Its nugget is the multipath variance sigma_omega^2 of the fading (omega is the
-//!   uncorrelated part of each measurement, Eq. 8-9), 0 without fading. For Rician K = 5,
-//!   sigma_omega^2 = 8.47 dB^2, more than alpha: estimating alpha as well
-//!   (`estimate_alpha=True`) then often has no positive solution from the ~100 prior
-//!   measurements, and `reset` reports it (ValueError naming `noise_var`).
-
+//!   in theta).
+//! - The predictor has no nugget (`noise_var = 0`): as in the paper, "we neglect Omega_k when
+//!   predicting the channel" (Sec. II-B), so Eq. 7 interpolates the measurements exactly. The
+//!   ground truth is one value per cell (the multipath term included) and does not change in
+//!   time, so a measured cell is then known exactly, and its connection probability is 0 or 1.
+//!   With the nugget sigma_omega^2 of the fading instead (`noise_var=None`; 8.47 dB^2 for Rician
+//!   K = 5) the predictor estimates the smooth field without multipath and its connection
+//!   probability ignores a measured cell's multipath: a greedy tracker then parks in a cell it
+//!   believes connected while every packet from it is dropped (in `paper_tracking` from the far
+//!   side of the target over 6 seeds, 200 steps: 6 % of the packets received instead of 79 %).
+//!   Estimating alpha as well (`estimate_alpha=True`) with that nugget often has no positive
+//!   solution from ~100 prior measurements, and `reset` reports it (ValueError naming
+//!   `noise_var`).
 use std::fmt;
 
 use crate::channel::{ChannelParams, Fading, MIN_BS_DISTANCE_M};
@@ -343,7 +350,8 @@ pub struct Scenario {
     pub max_episode_steps: usize,
     /// Re-estimate the predictor's unknown parameters every this many steps (0 = only at reset).
     pub refit_every: usize,
-    /// Predictor nugget [dB^2]; `None` = the multipath variance sigma_omega^2 of `channel.fading`.
+    /// Predictor nugget [dB^2] (default 0, see the module docs); `None` = the multipath variance
+    /// sigma_omega^2 of `channel.fading`.
     pub noise_var_db2: Option<f64>,
     /// Whether the predictor estimates theta (GLS, Eq. 4) instead of knowing it.
     pub estimate_theta: bool,
@@ -470,7 +478,7 @@ impl Scenario {
             n_speeds: 2,
             max_episode_steps: 200,
             refit_every: 0,
-            noise_var_db2: None,
+            noise_var_db2: Some(0.0),
             estimate_theta: true,
             estimate_alpha: false,
             estimate_beta: false,
