@@ -74,6 +74,7 @@ def _single_env_rates(quick: bool) -> dict:
         reset_s = (time.perf_counter() - t0) / episodes
         out[env_id] = {"env": STEPS / best_env, "sim": STEPS / best_sim, "reset_ms": 1e3 * reset_s, "k_end": k_end}
     out["predictor_share_s"] = predictor_time(env)
+    out["numpy"] = numpy_episode(quick)
     return out
 
 
@@ -101,7 +102,8 @@ def predictor_time(env) -> float:
 
 def single_env_rates(quick: bool) -> dict:
     code = f"import json, benchmarks.bench_envs as b; print(json.dumps(b._single_env_rates({quick})))"
-    env = dict(os.environ, RAYON_NUM_THREADS="1")
+    one = {v: "1" for v in ("RAYON_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    env = dict(os.environ, **one)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -136,8 +138,28 @@ def vector_rates(quick: bool, env_id: str = "commaware/TargetTracking-v0") -> li
     return rows
 
 
+def parallel_capacity(workers: int) -> float:
+    """Throughput of `workers` concurrent pure-compute processes relative to one (machine calibration)."""
+    code = "sum(i * i for i in range(6_000_000))"
+
+    def wall(n: int) -> float:
+        t0 = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(n)]
+        for p in procs:
+            p.wait()
+        return time.perf_counter() - t0
+
+    one = min(wall(1) for _ in range(2))
+    many = min(wall(workers) for _ in range(2))
+    return workers * one / many
+
+
 class NumpyKriging:
-    """Straightforward re-solve of Eq. 4 (GLS theta), Eq. 7 (mean) and Eq. 10 (variance) per step."""
+    """Straightforward re-solve of Eq. 4 (GLS theta), Eq. 7 (mean) and Eq. 10 (variance) per step.
+
+    One Cholesky factorisation of the k x k covariance (scipy ``cho_factor``) and triangular solves
+    for the k x M cross-covariances: O(k^3 + k^2 M) per step instead of O(k^2 + k M).
+    """
 
     def __init__(self, base_station, alpha, beta, noise_var, grid):
         self.qb = np.asarray(base_station)
@@ -149,11 +171,13 @@ class NumpyKriging:
         return np.stack([np.ones(len(q)), -10.0 * np.log10(np.linalg.norm(q - self.qb, axis=1))], axis=1)
 
     def maps(self, x, y):
+        from scipy.linalg import cho_factor, cho_solve
+
         d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2)
         c = self.alpha * np.exp(-d / self.beta) + self.noise * np.eye(len(x))
         hk = self.h(x)
-        chol = np.linalg.cholesky(c)
-        solve = lambda b: np.linalg.solve(chol.T, np.linalg.solve(chol, b))  # noqa: E731
+        factor = cho_factor(c, lower=True)
+        solve = lambda b: cho_solve(factor, b)  # noqa: E731
         ci_h, ci_y = solve(hk), solve(y)
         p_theta = np.linalg.inv(hk.T @ ci_h)
         theta = p_theta @ (hk.T @ ci_y)
@@ -212,7 +236,7 @@ def numpy_episode(quick: bool, env_id: str = "commaware/TargetTracking-v0"):
         env.step(a)
     s2 = env.unwrapped.render_state()
     diff = max(np.max(np.abs(s2["mean_db"].ravel() - mean)), np.max(np.abs(s2["std_db"].ravel() ** 2 - var)))
-    return numpy_s, rust_s, diff, len(x)
+    return numpy_s, rust_s, float(diff), len(x)
 
 
 def run(quick: bool = False) -> str:
@@ -226,6 +250,7 @@ def run(quick: bool = False) -> str:
         "|---|---:|---:|---:|---:|",
     ]
     share = single.pop("predictor_share_s")
+    numpy_s, rust_s, diff, k = single.pop("numpy")
     for env_id, r in single.items():
         lines.append(f"| `{env_id}` | {r['env']:,.0f} | {r['sim']:,.0f} | {r['reset_ms']:.1f} | {r['k_end']} |")
     tt = single["commaware/TargetTracking-v0"]["sim"]
@@ -244,11 +269,16 @@ def run(quick: bool = False) -> str:
         "|---:|---:|---:|---:|",
     ]
     lines += [f"| {t} | {n} | {r:,.0f} | {r / base:.2f}x |" for t, n, r in rows]
-    numpy_s, rust_s, diff, k = numpy_episode(quick)
+    cores = os.cpu_count() or 1
+    lines += [
+        "",
+        f"Calibration: {cores} concurrent pure-compute processes ran at {parallel_capacity(cores):.2f}x the "
+        "throughput of one during this run (the thread speed-up above cannot exceed it on a shared machine).",
+    ]
     lines += [
         "",
         "Same episode (`TargetTracking-v0`, same truth, prior and path), numpy re-solving the kriging system "
-        "(Eq. 4, 7, 10) on the belief grid every step:\n",
+        "(Eq. 4, 7, 10) on the belief grid every step (both on one thread, BLAS included):\n",
         "| implementation | time per step | ratio |",
         "|---|---:|---:|",
         f"| commaware (incremental, Rust) | {1e6 * rust_s:,.0f} us | 1 |",
