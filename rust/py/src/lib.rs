@@ -8,7 +8,9 @@
 
 mod convert;
 mod error;
+mod estimation;
 mod geometry;
+mod tracking;
 
 use pyo3::prelude::*;
 
@@ -18,5 +20,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     geometry::register(m)?;
+    estimation::register(m)?;
+    tracking::register(m)?;
     Ok(())
 }
