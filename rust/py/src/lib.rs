@@ -6,6 +6,7 @@
 // PyO3 extracts arguments by value and returns nested tuples for pickling.
 #![allow(clippy::needless_pass_by_value, clippy::type_complexity)]
 
+mod channel;
 mod convert;
 mod error;
 mod estimation;
@@ -22,5 +23,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     geometry::register(m)?;
     estimation::register(m)?;
     tracking::register(m)?;
+    channel::register(m)?;
     Ok(())
 }
