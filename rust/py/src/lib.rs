@@ -11,6 +11,7 @@ mod convert;
 mod error;
 mod estimation;
 mod geometry;
+mod prediction;
 mod tracking;
 
 use pyo3::prelude::*;
@@ -22,6 +23,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     error::register(m)?;
     geometry::register(m)?;
     estimation::register(m)?;
+    prediction::register(m)?;
     tracking::register(m)?;
     channel::register(m)?;
     Ok(())
