@@ -253,5 +253,50 @@ class PacketDropKalman:
     def __setstate__(self, state: ArrayLike) -> None: ...
 
 # ---- planning ----
+@final
+class GammaSchedule:
+    """gamma(t) >= 0 of J_tot = J_tgt + gamma(t) J_chnl (Eq. 21): "constant", "exponential" or "step"."""
+
+    def __new__(
+        cls,
+        kind: str,
+        g0: float,
+        decay: float | None = ...,
+        g1: float | None = ...,
+        t_switch: int | None = ...,
+    ) -> GammaSchedule: ...
+    def __call__(self, t: int) -> float: ...
+    @property
+    def kind(self) -> str: ...
+    def __getnewargs__(self) -> tuple[str, float, float | None, float | None, int | None]: ...
+
+def plan_step(
+    workspace: Workspace,
+    predictor: ChannelPredictor,
+    robot: ArrayLike,
+    objective: str,
+    u_max: float,
+    target: ArrayLike | None = ...,
+    threshold_db: float | None = ...,
+    gamma: float | None = ...,
+    sensing: SensingModel | None = ...,
+    n_headings: int | None = ...,
+    n_radii: int | None = ...,
+    refine: bool = ...,
+) -> tuple[NDArray[np.float64], float]: ...
+def objective_values(
+    workspace: Workspace,
+    predictor: ChannelPredictor,
+    points: ArrayLike,
+    objective: str,
+    target: ArrayLike | None = ...,
+    threshold_db: float | None = ...,
+    gamma: float | None = ...,
+    sensing: SensingModel | None = ...,
+    raw: bool = ...,
+) -> NDArray[np.float64]: ...
+def planner_candidates(
+    u_max: float, n_headings: int | None = ..., n_radii: int | None = ...
+) -> NDArray[np.float64]: ...
 
 # ---- sim ----

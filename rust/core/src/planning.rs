@@ -24,8 +24,11 @@
 
 use rayon::prelude::*;
 
-use crate::error::{CoreError, Result, check_positive};
-use crate::geometry::{Point, Workspace};
+use crate::channel::MIN_BS_DISTANCE_M;
+use crate::error::{CoreError, Result, check_all_finite, check_finite, check_non_negative, check_positive};
+use crate::geometry::{Point, Workspace, dist};
+use crate::prediction::{ChannelPredictor, gaussian_q};
+use crate::tracking::SensingModel;
 
 /// Rounds of compass search in (heading, radius) after the candidate scan (at most 4
 /// objective evaluations each). Steps start at half the candidate spacing and halve after
@@ -179,28 +182,28 @@ where
         let mut dphi = std::f64::consts::PI / cfg.n_headings as f64;
         for _ in 0..REFINE_ROUNDS {
             let probes = [(r, phi + dphi), (r, phi - dphi), ((r + dr).min(cfg.u_max_m), phi), ((r - dr).max(0.0), phi)];
+            // Skip the current point itself and inadmissible probes; evaluate the rest in parallel.
+            let probes: Vec<(f64, f64, [f64; 2])> = probes
+                .into_iter()
+                .filter(|&(pr, pphi)| !(pr == r && (pphi == phi || r == 0.0)))
+                .map(|(pr, pphi)| (pr, pphi, polar(pr, pphi)))
+                .filter(|&(_, _, pu)| admissible(step(robot, pu)))
+                .collect();
+            let probe_values: Vec<Result<f64>> =
+                probes.par_iter().map(|&(_, _, pu)| checked_value(&objective, step(robot, pu))).collect();
+            evaluations += probes.len();
             let mut moved: Option<(f64, f64, [f64; 2], f64)> = None;
-            for (pr, pphi) in probes {
-                if pr == r && (pphi == phi || r == 0.0) {
-                    continue; // the current point itself
-                }
-                let pu = polar(pr, pphi);
-                let next = step(robot, pu);
-                if !admissible(next) {
-                    continue;
-                }
-                evaluations += 1;
-                let pv = checked_value(&objective, next)?;
+            for (&(pr, pphi, pu), pv) in probes.iter().zip(probe_values) {
+                let pv = pv?;
                 if pv > moved.map_or(value, |m| m.3) {
                     moved = Some((pr, pphi, pu, pv));
                 }
             }
-            match moved {
-                Some((pr, pphi, pu, pv)) => (r, phi, u, value) = (pr, pphi, pu, pv),
-                None => {
-                    dr *= 0.5;
-                    dphi *= 0.5;
-                }
+            if let Some((pr, pphi, pu, pv)) = moved {
+                (r, phi, u, value) = (pr, pphi, pu, pv);
+            } else {
+                dr *= 0.5;
+                dphi *= 0.5;
             }
         }
     }
@@ -244,6 +247,356 @@ fn polar(r: f64, phi: f64) -> [f64; 2] {
 #[inline]
 pub fn step(q: Point, u: [f64; 2]) -> Point {
     [q[0] + u[0], q[1] + u[1]]
+}
+
+// ---------------------------------------------------------------------------------------
+// Objectives (Eq. 12, 19, 21), the communication-unaware baseline, optimal channel learning
+// ---------------------------------------------------------------------------------------
+
+/// The paper's packet-dropping threshold Upsilon_dB,T = -55 dB (Sec. III-A, III-B).
+pub const DEFAULT_THRESHOLD_DB: f64 = -55.0;
+
+/// gamma(t) >= 0, the weight of J_chnl in J_tot (Eq. 21), as a function of the step t.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GammaSchedule {
+    /// gamma(t) = g.
+    Constant(f64),
+    /// gamma(t) = g0 decay^t, 0 < decay <= 1: learn the channel first, then track.
+    Exponential {
+        /// gamma(0).
+        g0: f64,
+        /// Factor per step, in (0, 1].
+        decay: f64,
+    },
+    /// gamma(t) = g0 for t < t_switch, g1 afterwards.
+    Step {
+        /// gamma before the switch.
+        g0: f64,
+        /// gamma from step `t_switch` on.
+        g1: f64,
+        /// First step with gamma = g1.
+        t_switch: usize,
+    },
+}
+
+impl GammaSchedule {
+    /// Builds a schedule from its kind (`"constant"`, `"exponential"`, `"step"`) and fields:
+    /// `g0` is gamma(0); `decay` is needed by `"exponential"`, `g1` and `t_switch` by `"step"`.
+    pub fn from_spec(
+        kind: &str,
+        g0: f64,
+        decay: Option<f64>,
+        g1: Option<f64>,
+        t_switch: Option<usize>,
+    ) -> Result<Self> {
+        let need = |name: &str| CoreError::invalid(name, format!("is required by the {kind:?} gamma schedule"));
+        match kind {
+            "constant" => Self::Constant(g0),
+            "exponential" => Self::Exponential { g0, decay: decay.ok_or_else(|| need("decay"))? },
+            "step" => Self::Step {
+                g0,
+                g1: g1.ok_or_else(|| need("g1"))?,
+                t_switch: t_switch.ok_or_else(|| need("t_switch"))?,
+            },
+            _ => {
+                return Err(CoreError::invalid(
+                    "kind",
+                    format!("must be one of \"constant\", \"exponential\", \"step\", got {kind:?}"),
+                ));
+            }
+        }
+        .validated()
+    }
+
+    /// Checks every field: gammas finite and >= 0, decay in (0, 1].
+    pub fn validated(self) -> Result<Self> {
+        match self {
+            Self::Constant(g) => {
+                check_non_negative("gamma", g)?;
+            }
+            Self::Exponential { g0, decay } => {
+                check_non_negative("g0", g0)?;
+                if !(decay > 0.0 && decay <= 1.0) {
+                    return Err(CoreError::invalid("decay", format!("must be in (0, 1], got {decay}")));
+                }
+            }
+            Self::Step { g0, g1, .. } => {
+                check_non_negative("g0", g0)?;
+                check_non_negative("g1", g1)?;
+            }
+        }
+        Ok(self)
+    }
+
+    /// gamma(t).
+    pub fn gamma(&self, t: usize) -> f64 {
+        match *self {
+            Self::Constant(g) => g,
+            Self::Exponential { g0, decay } => g0 * decay.powf(t as f64),
+            Self::Step { g0, g1, t_switch } => {
+                if t < t_switch {
+                    g0
+                } else {
+                    g1
+                }
+            }
+        }
+    }
+
+    /// The kind's name, as accepted by [`Self::from_spec`].
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Constant(_) => "constant",
+            Self::Exponential { .. } => "exponential",
+            Self::Step { .. } => "step",
+        }
+    }
+}
+
+/// What the greedy planner maximises over the next position q = Psi(q(t), u).
+///
+/// Values are *normalised* so that gamma in J_tot has a fixed meaning (the raw values are in
+/// [`ObjectiveValue::raw`]):
+///
+/// | objective | raw | normalised |
+/// |---|---|---|
+/// | `Chnl` (Eq. 12) | sigma^2_dB,k(q) [dB^2] | raw / alpha^ (share of the prior variance unexplained, in [0, ~1]) |
+/// | `Tgt` (Eq. 19) | Q((T - mean) / sd) tr(Lambda^-1(q, x^(t+1\|t))) [m^-2] | raw / tr_max, in [0, 1] |
+/// | `Tot` (Eq. 21) | J_tgt,raw + gamma J_chnl,raw | J_tgt + gamma J_chnl |
+/// | `Unaware` | tr(Lambda^-1(q, x^(t+1\|t))) [m^-2] | raw / tr_max, in [0, 1] |
+/// | `ChnlOptimal` | sigma^2_k,ave - sigma^2_k+1,ave(q) [dB^2] | raw / alpha^ |
+///
+/// with alpha^ the predictor's alpha and tr_max = (1 + 1/rho) / eps the information of an
+/// observation from the sweet spot r = r_s (the largest possible). So gamma is the exchange
+/// rate "one unit of the normalised channel variance is worth gamma of the best possible
+/// sensing information". The planner maximises the normalised value; for `Chnl`, `Tgt`,
+/// `Unaware` and `ChnlOptimal` that is the argmax of the raw one. For `Tot`, the paper's
+/// J_tgt,raw + gamma_paper J_chnl,raw has the same argmax as ours with
+/// `gamma = gamma_paper alpha^ / tr_max`.
+///
+/// `ChnlOptimal` is the optimal channel-learning step of Sec. III-A (the paper calls it
+/// "computationally prohibitive" and uses Eq. 12 instead): the position whose measurement
+/// minimises the variance averaged over W_f (belief cells in W_f) after adding it, O(kM) per
+/// candidate instead of O(k^2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Objective {
+    /// J_chnl (Eq. 12): the predicted variance; greedy channel learning (Eq. 13).
+    Chnl,
+    /// J_tgt (Eq. 19): expected information innovation, connection probability x tr(Lambda^-1) (Eq. 20).
+    Tgt,
+    /// J_tot = J_tgt + gamma J_chnl (Eq. 21), gamma >= 0 (normalised terms).
+    Tot {
+        /// gamma(t) at this step (see [`GammaSchedule`]).
+        gamma: f64,
+    },
+    /// Communication-unaware tracking: tr(Lambda^-1) alone (the sweet-spot baseline of Fig. 8).
+    Unaware,
+    /// The next position that minimises sigma^2_{k+1,ave} (Sec. III-A's optimal step).
+    ChnlOptimal,
+}
+
+impl Objective {
+    /// The names [`Self::from_name`] accepts (the environments' `planner_action` contract).
+    pub const NAMES: [&'static str; 5] = ["chnl", "tgt", "tot", "unaware", "chnl_optimal"];
+
+    /// Parses `"chnl"`, `"tgt"`, `"tot"` (needs `gamma`), `"unaware"`, `"chnl_optimal"`;
+    /// `gamma` is ignored by the others.
+    pub fn from_name(name: &str, gamma: Option<f64>) -> Result<Self> {
+        match name {
+            "chnl" => Ok(Self::Chnl),
+            "tgt" => Ok(Self::Tgt),
+            "tot" => {
+                let gamma = gamma.ok_or_else(|| CoreError::invalid("gamma", "is required by the \"tot\" objective"))?;
+                Self::Tot { gamma }.validated()
+            }
+            "unaware" => Ok(Self::Unaware),
+            "chnl_optimal" => Ok(Self::ChnlOptimal),
+            _ => Err(CoreError::invalid("objective", format!("must be one of {:?}, got {name:?}", Self::NAMES))),
+        }
+    }
+
+    /// The name [`Self::from_name`] parses.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Chnl => "chnl",
+            Self::Tgt => "tgt",
+            Self::Tot { .. } => "tot",
+            Self::Unaware => "unaware",
+            Self::ChnlOptimal => "chnl_optimal",
+        }
+    }
+
+    /// Checks gamma (finite, >= 0).
+    pub fn validated(self) -> Result<Self> {
+        if let Self::Tot { gamma } = self {
+            check_non_negative("gamma", gamma)?;
+        }
+        Ok(self)
+    }
+
+    /// Whether the objective needs the predicted target position x^(t+1|t).
+    pub fn needs_target(&self) -> bool {
+        matches!(self, Self::Tgt | Self::Tot { .. } | Self::Unaware)
+    }
+}
+
+/// Everything a planner decision reads: the robot's belief only, never the truth.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanContext<'a> {
+    /// The workspace (W_f for feasibility and for the average of `ChnlOptimal`).
+    pub workspace: &'a Workspace,
+    /// The robot's channel predictor (mean, variance, averaged variance after a measurement).
+    pub predictor: &'a ChannelPredictor,
+    /// The robot's position q(t) [m], in W_f.
+    pub robot: Point,
+    /// The predicted target position x^(t+1|t) [m] (e.g. `PacketDropKalman::predict().0`);
+    /// required by `Tgt`, `Tot`, `Unaware`.
+    pub target_pred: Option<Point>,
+    /// The sensing model Lambda(q, x).
+    pub sensing: &'a SensingModel,
+    /// Upsilon_dB,T [dB]: packets below it are dropped.
+    pub threshold_db: f64,
+}
+
+/// An objective's value at one position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectiveValue {
+    /// In the paper's units (see [`Objective`]).
+    pub raw: f64,
+    /// What the planner maximises (see [`Objective`]).
+    pub normalized: f64,
+}
+
+/// tr_max = (1 + 1/rho) / eps [m^-2]: tr(Lambda^-1) at the sweet spot r = r_s, its maximum.
+pub fn max_info_trace(sensing: &SensingModel) -> f64 {
+    (1.0 + 1.0 / sensing.rho) / sensing.eps
+}
+
+/// P(Y >= T) = Q((T - mean) / sd) for a Gaussian prediction; with sd = 0 the step function
+/// (1 if mean >= T), as `ChannelPredictor::connection_probability`.
+fn probability_above(mean_db: f64, var_db2: f64, threshold_db: f64) -> f64 {
+    let sd = var_db2.sqrt();
+    if sd > 0.0 {
+        gaussian_q((threshold_db - mean_db) / sd)
+    } else if mean_db >= threshold_db {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// An objective bound to a context, validated once per decision.
+struct Evaluator<'a> {
+    ctx: &'a PlanContext<'a>,
+    objective: Objective,
+    target: Point,
+    alpha_db2: f64,
+    tr_max: f64,
+    /// Belief cells in W_f and sigma^2_k,ave over them (ChnlOptimal only).
+    mask: Vec<bool>,
+    avg_now_db2: f64,
+}
+
+impl<'a> Evaluator<'a> {
+    fn new(ctx: &'a PlanContext<'a>, objective: Objective) -> Result<Self> {
+        let objective = objective.validated()?;
+        let sensing = ctx.sensing.validated()?;
+        check_finite("threshold_db", ctx.threshold_db)?;
+        let target = match (objective.needs_target(), ctx.target_pred) {
+            (true, None) => {
+                return Err(CoreError::invalid(
+                    "target",
+                    format!("the {:?} objective needs the predicted target position", objective.name()),
+                ));
+            }
+            (_, Some(t)) => {
+                check_all_finite("target", &t)?;
+                t
+            }
+            (false, None) => [f64::NAN; 2],
+        };
+        let alpha_db2 = ctx.predictor.alpha_db2();
+        if ctx.predictor.n_measurements() == 0 || !(alpha_db2 > 0.0) {
+            return Err(CoreError::InvalidState("the channel predictor has no measurements: call fit first".into()));
+        }
+        let (mask, avg_now_db2) = if objective == Objective::ChnlOptimal {
+            let mask: Vec<bool> = ctx.predictor.belief_grid().iter().map(|p| ctx.workspace.is_free(*p)).collect();
+            if mask.is_empty() {
+                return Err(CoreError::InvalidState(
+                    "the chnl_optimal objective needs the predictor's belief grid: call set_belief_grid".into(),
+                ));
+            }
+            if !mask.iter().any(|f| *f) {
+                return Err(CoreError::InvalidState("no belief-grid cell lies in the free space".into()));
+            }
+            let avg = ctx.predictor.try_averaged_variance(Some(&mask))?;
+            (mask, avg)
+        } else {
+            (Vec::new(), f64::NAN)
+        };
+        Ok(Self { ctx, objective, target, alpha_db2, tr_max: max_info_trace(&sensing), mask, avg_now_db2 })
+    }
+
+    fn value(&self, q: Point) -> Result<ObjectiveValue> {
+        let ctx = self.ctx;
+        let info = || ctx.sensing.info_trace(q, self.target);
+        let (raw, normalized) = match self.objective {
+            Objective::Chnl => {
+                let (_, var) = ctx.predictor.predict(q)?;
+                (var, var / self.alpha_db2)
+            }
+            Objective::Tgt => {
+                let (mean, var) = ctx.predictor.predict(q)?;
+                let j = probability_above(mean, var, ctx.threshold_db) * info();
+                (j, j / self.tr_max)
+            }
+            Objective::Tot { gamma } => {
+                let (mean, var) = ctx.predictor.predict(q)?;
+                let j_tgt = probability_above(mean, var, ctx.threshold_db) * info();
+                (j_tgt + gamma * var, j_tgt / self.tr_max + gamma * var / self.alpha_db2)
+            }
+            Objective::Unaware => {
+                let j = info();
+                (j, j / self.tr_max)
+            }
+            Objective::ChnlOptimal => {
+                let after = ctx.predictor.averaged_variance_after(q, Some(&self.mask))?;
+                let gain = self.avg_now_db2 - after;
+                (gain, gain / self.alpha_db2)
+            }
+        };
+        Ok(ObjectiveValue { raw, normalized })
+    }
+
+    /// Next positions the planner may choose: W_f, away from the base station (log10(0)).
+    fn admissible(&self, q: Point) -> bool {
+        self.ctx.workspace.is_free(q) && dist(q, self.ctx.predictor.config().base_station) >= MIN_BS_DISTANCE_M
+    }
+}
+
+/// One greedy decision (Eq. 13, 20, 21, the unaware baseline or the optimal channel-learning
+/// step): the control maximising the objective's normalised value at Psi(q(t), u) over the
+/// admissible set (W_f, ||u|| <= u_max, not at the base station). `Plan::value` is the
+/// normalised value; [`objective_values`] gives raw ones.
+pub fn plan(ctx: &PlanContext<'_>, objective: Objective, cfg: &PlannerConfig) -> Result<Plan> {
+    let cfg = cfg.validated()?;
+    ctx.workspace.check_free("robot", ctx.robot)?;
+    let ev = Evaluator::new(ctx, objective)?;
+    greedy_constrained(ctx.robot, &cfg, |q| ev.admissible(q), |q| ev.value(q).map(|v| v.normalized))
+}
+
+/// The objective at each of `points` [m] (any finite positions, feasible or not; not at the
+/// base station), from the same context as [`plan`] (`ctx.robot` is not used).
+pub fn objective_values(ctx: &PlanContext<'_>, objective: Objective, points: &[Point]) -> Result<Vec<ObjectiveValue>> {
+    let ev = Evaluator::new(ctx, objective)?;
+    let values: Vec<Result<ObjectiveValue>> = points
+        .par_iter()
+        .map(|q| {
+            check_all_finite("points", q)?;
+            ev.value(*q)
+        })
+        .collect();
+    values.into_iter().collect()
 }
 
 #[cfg(test)]
@@ -407,5 +760,221 @@ mod tests {
                 prop_assert!(plan.u[0].hypot(plan.u[1]) <= cfg.u_max_m * (1.0 + 1e-12));
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod objective_tests {
+    use super::*;
+    use crate::prediction::PredictorConfig;
+    use approx::assert_relative_eq;
+
+    const BS: Point = [30.0, 30.0];
+
+    fn ws() -> Workspace {
+        Workspace::new((0.0, 50.0), (0.0, 50.0), 1.0, &[[10.0, 10.0, 20.0, 14.0]]).unwrap()
+    }
+
+    /// A predictor with known parameters (Eq. 11) or estimated theta (Eq. 10), fitted to a
+    /// deterministic scatter of positions.
+    fn predictor(theta_known: bool, k: usize) -> ChannelPredictor {
+        let pts: Vec<Point> = (0..k)
+            .map(|i| {
+                let t = i as f64;
+                [2.0 + (t * 7.31) % 46.0, 2.0 + (t * 3.17 + 0.5 * t * t * 0.013) % 46.0]
+            })
+            .collect();
+        let y: Vec<f64> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| -12.89 - 30.0 * dist(*p, BS).log10() + (i as f64 * 1.3).sin())
+            .collect();
+        let cfg = PredictorConfig {
+            base_station: BS,
+            theta: theta_known.then_some([-12.89, 3.0]),
+            alpha_db2: Some(4.0),
+            beta_m: Some(10.0),
+            noise_var_db2: 0.0,
+        };
+        let mut p = ChannelPredictor::new(cfg).unwrap();
+        p.fit(&pts, &y).unwrap();
+        p.set_belief_grid(ws().regrid(16, 16).unwrap().grid_points()).unwrap();
+        p
+    }
+
+    fn ctx<'a>(
+        ws: &'a Workspace,
+        p: &'a ChannelPredictor,
+        s: &'a SensingModel,
+        robot: Point,
+        target: Option<Point>,
+    ) -> PlanContext<'a> {
+        PlanContext { workspace: ws, predictor: p, robot, target_pred: target, sensing: s, threshold_db: -55.0 }
+    }
+
+    type Case<'a> = (Objective, Box<dyn Fn(Point) -> f64 + 'a>);
+
+    const COARSE: PlannerConfig = PlannerConfig { u_max_m: 2.0, n_headings: 12, n_radii: 3, refine: false };
+
+    fn brute(ws: &Workspace, robot: Point, f: impl Fn(Point) -> f64) -> (usize, f64) {
+        let mut best = (usize::MAX, f64::NEG_INFINITY);
+        for (i, u) in candidate_controls(&COARSE).into_iter().enumerate() {
+            let q = step(robot, u);
+            if ws.is_free(q) && f(q) > best.1 {
+                best = (i, f(q));
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for name in Objective::NAMES {
+            assert_eq!(Objective::from_name(name, Some(0.5)).unwrap().name(), name);
+        }
+        assert_eq!(Objective::from_name("tot", Some(0.5)).unwrap(), Objective::Tot { gamma: 0.5 });
+        let e = Objective::from_name("tot", None).unwrap_err();
+        assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "gamma"));
+        assert!(Objective::from_name("tot", Some(-1.0)).is_err());
+        let e = Objective::from_name("greedy", None).unwrap_err();
+        assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "objective"));
+    }
+
+    #[test]
+    fn gamma_schedules() {
+        assert_eq!(GammaSchedule::from_spec("constant", 2.0, None, None, None).unwrap().gamma(9), 2.0);
+        let e = GammaSchedule::from_spec("exponential", 2.0, Some(0.5), None, None).unwrap();
+        assert_relative_eq!(e.gamma(3), 0.25);
+        let s = GammaSchedule::from_spec("step", 1.0, None, Some(3.0), Some(4)).unwrap();
+        assert_eq!([s.gamma(0), s.gamma(3), s.gamma(4), s.gamma(100)], [1.0, 1.0, 3.0, 3.0]);
+        assert!(
+            GammaSchedule::from_spec("exponential", 2.0, None, None, None).unwrap_err().to_string().contains("decay")
+        );
+        assert!(GammaSchedule::from_spec("exponential", 2.0, Some(0.0), None, None).is_err());
+        assert!(
+            GammaSchedule::from_spec("step", 1.0, None, Some(-3.0), Some(4)).unwrap_err().to_string().contains("g1")
+        );
+        assert!(GammaSchedule::Constant(f64::NAN).validated().is_err());
+        assert!(GammaSchedule::from_spec("cosine", 1.0, None, None, None).is_err());
+    }
+
+    #[test]
+    fn each_objective_is_the_brute_force_argmax() {
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let tr_max = max_info_trace(&s);
+        let (robot, target) = ([24.0, 22.0], [27.0, 25.0]);
+        for known in [true, false] {
+            let p = predictor(known, 40);
+            let c = ctx(&ws, &p, &s, robot, Some(target));
+            let var = |q| p.predict(q).unwrap().1;
+            let jt = |q| p.connection_probability(q, -55.0).unwrap() * s.info_trace(q, target) / tr_max;
+            let cases: [Case<'_>; 4] = [
+                (Objective::Chnl, Box::new(|q| var(q) / 4.0)),
+                (Objective::Tgt, Box::new(jt)),
+                (Objective::Tot { gamma: 0.7 }, Box::new(|q| jt(q) + 0.7 * var(q) / 4.0)),
+                (Objective::Unaware, Box::new(|q| s.info_trace(q, target) / tr_max)),
+            ];
+            for (obj, f) in cases {
+                let plan = plan(&c, obj, &COARSE).unwrap();
+                let (idx, v) = brute(&ws, robot, f);
+                assert_eq!(plan.candidate, idx, "{obj:?}");
+                assert_relative_eq!(plan.value, v, max_relative = 1e-12);
+                let refined = super::plan(&c, obj, &PlannerConfig { refine: true, ..COARSE }).unwrap();
+                assert!(refined.value >= plan.value);
+                let ov = objective_values(&c, obj, &[refined.next]).unwrap()[0];
+                assert_eq!(ov.normalized, refined.value);
+            }
+        }
+    }
+
+    #[test]
+    fn chnl_optimal_maximises_the_averaged_variance_reduction() {
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(false, 30);
+        let robot = [40.0, 8.0];
+        let c = ctx(&ws, &p, &s, robot, None);
+        let mask: Vec<bool> = p.belief_grid().iter().map(|q| ws.is_free(*q)).collect();
+        let now = p.averaged_variance(Some(&mask));
+        let plan = plan(&c, Objective::ChnlOptimal, &COARSE).unwrap();
+        let (idx, v) =
+            brute(&ws, robot, |q| (now - p.averaged_variance_after(q, Some(&mask)).unwrap()) / p.alpha_db2());
+        assert_eq!(plan.candidate, idx);
+        assert_relative_eq!(plan.value, v, max_relative = 1e-12);
+        assert!(plan.value > 0.0);
+        let raw = objective_values(&c, Objective::ChnlOptimal, &[plan.next]).unwrap()[0].raw;
+        assert_relative_eq!(raw, v * p.alpha_db2(), max_relative = 1e-12);
+    }
+
+    #[test]
+    fn gamma_interpolates_between_tracking_and_learning() {
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(true, 40);
+        let c = ctx(&ws, &p, &s, [24.0, 22.0], Some([27.0, 25.0]));
+        let tgt = plan(&c, Objective::Tgt, &COARSE).unwrap();
+        let chnl = plan(&c, Objective::Chnl, &COARSE).unwrap();
+        assert_eq!(plan(&c, Objective::Tot { gamma: 0.0 }, &COARSE).unwrap().candidate, tgt.candidate);
+        assert_eq!(plan(&c, Objective::Tot { gamma: 1e9 }, &COARSE).unwrap().candidate, chnl.candidate);
+    }
+
+    #[test]
+    fn unaware_stays_at_the_sweet_spot() {
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(true, 10);
+        let c = ctx(&ws, &p, &s, [30.0, 40.0], Some([30.0, 45.0]));
+        let plan = plan(&c, Objective::Unaware, &PlannerConfig::DEFAULT).unwrap();
+        assert_eq!(plan.u, [0.0, 0.0]);
+        assert_relative_eq!(plan.value, 1.0, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn missing_or_bad_inputs_are_named() {
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(true, 10);
+        for obj in [Objective::Tgt, Objective::Tot { gamma: 1.0 }, Objective::Unaware] {
+            let e = plan(&ctx(&ws, &p, &s, [30.0, 40.0], None), obj, &COARSE).unwrap_err();
+            assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "target"), "{e}");
+        }
+        let e = plan(&ctx(&ws, &p, &s, [30.0, 40.0], Some([f64::NAN, 0.0])), Objective::Tgt, &COARSE).unwrap_err();
+        assert!(e.to_string().contains("target"));
+        let e = plan(&ctx(&ws, &p, &s, [15.0, 12.0], None), Objective::Chnl, &COARSE).unwrap_err();
+        assert!(matches!(e, CoreError::OutsideWorkspace { .. }));
+        let mut c = ctx(&ws, &p, &s, [30.0, 40.0], None);
+        c.threshold_db = f64::NAN;
+        assert!(plan(&c, Objective::Chnl, &COARSE).unwrap_err().to_string().contains("threshold_db"));
+        let bad = SensingModel { eps: 0.0, ..SensingModel::DEFAULT };
+        assert!(
+            plan(&ctx(&ws, &p, &bad, [30.0, 40.0], None), Objective::Chnl, &COARSE)
+                .unwrap_err()
+                .to_string()
+                .contains("eps")
+        );
+        let bare = ChannelPredictor::new(*p.config()).unwrap();
+        assert!(matches!(
+            plan(&ctx(&ws, &bare, &s, [30.0, 40.0], None), Objective::Chnl, &COARSE),
+            Err(CoreError::InvalidState(_))
+        ));
+        let mut no_grid = ChannelPredictor::new(*p.config()).unwrap();
+        no_grid.fit(p.measurements().0, p.measurements().1).unwrap();
+        assert!(matches!(
+            plan(&ctx(&ws, &no_grid, &s, [30.0, 40.0], None), Objective::ChnlOptimal, &COARSE),
+            Err(CoreError::InvalidState(_))
+        ));
+    }
+
+    #[test]
+    fn the_base_station_is_never_chosen() {
+        // The candidate at heading pi/2, radius 5 lands exactly on q_b.
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(true, 10);
+        let c = ctx(&ws, &p, &s, [30.0, 25.0], Some([30.0, 31.0]));
+        let cfg = PlannerConfig { u_max_m: 5.0, n_headings: 4, n_radii: 1, refine: true };
+        let plan = plan(&c, Objective::Tgt, &cfg).unwrap();
+        assert!(dist(plan.next, BS) >= MIN_BS_DISTANCE_M);
     }
 }

@@ -11,6 +11,7 @@ mod convert;
 mod error;
 mod estimation;
 mod geometry;
+mod planning;
 mod prediction;
 mod tracking;
 
@@ -26,5 +27,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     prediction::register(m)?;
     tracking::register(m)?;
     channel::register(m)?;
+    planning::register(m)?;
     Ok(())
 }

@@ -14,7 +14,7 @@ use crate::geometry::PyWorkspace;
 #[pyclass(name = "ChannelPredictor", module = "commaware._core")]
 #[derive(Clone)]
 pub struct PyChannelPredictor {
-    inner: ChannelPredictor,
+    pub(crate) inner: ChannelPredictor,
     /// `(ny, nx)` when the belief grid came from a Workspace.
     grid_shape: Option<(usize, usize)>,
     /// The Workspace's free mask (the default cell selection of the averaged variance).
