@@ -1,9 +1,19 @@
-//! Communication-aware motion planning (Sec. III, Eq. 12-13, 19-21): the greedy one-step planner.
+//! Communication-aware motion planning (Sec. III, Eq. 12-13, 19-21): objectives and the
+//! greedy one-step planner.
 //!
-//! Notation: q(t) robot position [m]; u(t) the control, one step's displacement [m]; the
-//! holonomic dynamics of Sec. III-A, Psi(q, u) = q + u; the admissible set
-//! U = {u : ||u|| <= u_max} (`u_max_m` [m]); the free space W_f (bounds minus obstacles).
-//! Each planner solves `u* = argmax J(u) s.t. Psi(q, u) in W_f, u in U` (Eq. 13, 20, 21).
+//! | paper | code | unit |
+//! |---|---|---|
+//! | q(t), u(t), Psi(q, u) = q + u | `robot`, [`Plan::u`], [`step`] | m |
+//! | U = {u : \|\|u\|\| <= u_max} | [`PlannerConfig::u_max_m`] | m |
+//! | W_f (bounds minus obstacles) | `Workspace::is_free` | |
+//! | J_chnl (Eq. 12), J_tgt (Eq. 19), J_tot (Eq. 21) | [`Objective`] | dB^2, m^-2 |
+//! | gamma(t) | [`GammaSchedule`] | - |
+//! | Upsilon_dB,T | [`PlanContext::threshold_db`] | dB |
+//! | x^(t+1\|t) | [`PlanContext::target_pred`] | m |
+//! | sigma^2_{k+1,ave} (Sec. III-A) | [`Objective::ChnlOptimal`] | dB^2 |
+//!
+//! Each planner solves `u* = argmax J(u) s.t. Psi(q, u) in W_f, u in U` (Eq. 13, 20, 21);
+//! [`plan`] is the entry point, [`greedy`] the objective-agnostic solver.
 //!
 //! # The greedy planner
 //! [`greedy`] evaluates a fixed candidate set ([`candidate_controls`]): staying put (u = 0),
@@ -15,16 +25,22 @@
 //!
 //! - Feasibility is the paper's endpoint rule: Psi(q, u) in W_f (`Workspace::is_free`). The
 //!   straight segment from q to q + u is *not* checked, as in the environment's step rule
-//!   (ARCHITECTURE.md sec. 3): an obstacle thinner than u_max can be jumped over.
+//!   (ARCHITECTURE.md sec. 3): an obstacle thinner than u_max can be jumped over. [`plan`]
+//!   also excludes positions within `MIN_BS_DISTANCE_M` of the base station (log10(0)).
 //! - Ties are broken deterministically: the first candidate in the order above wins (staying,
 //!   then shorter steps, then smaller headings); refinement probes in the order heading +,
 //!   heading -, radius +, radius -, and moves only on a strict improvement.
 //! - Candidate values are computed in parallel (rayon) but compared sequentially in the fixed
 //!   order, so the result does not depend on the thread count.
+//!
+//! # Cost of one decision
+//! `n_candidates + 4 REFINE_ROUNDS` objective evaluations at most (65 + 64 by default):
+//! O(k^2) each for `Chnl`, `Tgt`, `Tot` (one triangular solve per position), O(kM) for
+//! `ChnlOptimal` (M belief cells), O(1) for `Unaware`.
 
 use rayon::prelude::*;
 
-use crate::channel::MIN_BS_DISTANCE_M;
+use crate::channel::{MIN_BS_DISTANCE_M, checked_regressor};
 use crate::error::{CoreError, Result, check_all_finite, check_finite, check_non_negative, check_positive};
 use crate::geometry::{Point, Workspace, dist};
 use crate::prediction::{ChannelPredictor, gaussian_q};
@@ -124,7 +140,8 @@ pub fn candidate_controls(cfg: &PlannerConfig) -> Vec<[f64; 2]> {
 
 /// Greedy one-step planner (Eq. 13, 20, 21) in the workspace: maximises `objective(q + u)`
 /// over the candidates with `q + u` in W_f, then refines (if `cfg.refine`).
-/// `robot` must be in W_f (so staying put is always feasible).
+/// `robot` must be in W_f (so staying put is always feasible). The objective is evaluated at
+/// many points in parallel; see [`greedy_batch`] for objectives that are cheaper in batches.
 pub fn greedy<F>(ws: &Workspace, robot: Point, cfg: &PlannerConfig, objective: F) -> Result<Plan>
 where
     F: Fn(Point) -> Result<f64> + Sync,
@@ -134,30 +151,40 @@ where
 }
 
 /// [`greedy`] with an arbitrary admissibility test of the next position (e.g. W_f minus a
-/// neighbourhood of the base station). Errors (`InvalidState`) if no candidate is admissible,
-/// if the objective returns a non-finite value, or with the objective's own error (the first
-/// in candidate order).
+/// neighbourhood of the base station), for a pointwise objective.
 pub fn greedy_constrained<A, F>(robot: Point, cfg: &PlannerConfig, admissible: A, objective: F) -> Result<Plan>
 where
-    A: Fn(Point) -> bool + Sync,
+    A: Fn(Point) -> bool,
     F: Fn(Point) -> Result<f64> + Sync,
+{
+    greedy_batch(robot, cfg, admissible, |pts: &[Point]| {
+        let values: Vec<Result<f64>> = pts.par_iter().map(|q| objective(*q)).collect();
+        values.into_iter().collect() // the first error in candidate order
+    })
+}
+
+/// The greedy planner for an objective evaluated on a batch of next positions at once
+/// (`objective(points)` returns one value per point, in order): all admissible candidates in
+/// one call, then one call per refinement round with its (at most 4) probes. Errors
+/// (`InvalidState`) if no candidate is admissible, or if the objective returns a non-finite
+/// value or the wrong number of values; the objective's own errors are passed on.
+pub fn greedy_batch<A, F>(robot: Point, cfg: &PlannerConfig, admissible: A, objective: F) -> Result<Plan>
+where
+    A: Fn(Point) -> bool,
+    F: Fn(&[Point]) -> Result<Vec<f64>>,
 {
     let cfg = cfg.validated()?;
     if !(robot[0].is_finite() && robot[1].is_finite()) {
         return Err(CoreError::invalid("robot", format!("must be finite, got {robot:?}")));
     }
     let controls = candidate_controls(&cfg);
-    let evaluate = |u: [f64; 2]| -> Option<Result<f64>> {
-        let next = step(robot, u);
-        admissible(next).then(|| checked_value(&objective, next))
-    };
-    let values: Vec<Option<Result<f64>>> = controls.par_iter().with_min_len(4).map(|&u| evaluate(u)).collect();
-
-    let mut scores: Vec<Option<f64>> = Vec::with_capacity(values.len());
-    for v in values {
-        scores.push(v.transpose()?);
+    let feasible: Vec<usize> = (0..controls.len()).filter(|&i| admissible(step(robot, controls[i]))).collect();
+    let points: Vec<Point> = feasible.iter().map(|&i| step(robot, controls[i])).collect();
+    let mut scores: Vec<Option<f64>> = vec![None; controls.len()];
+    for (&i, v) in feasible.iter().zip(evaluate(&objective, &points)?) {
+        scores[i] = Some(v);
     }
-    let mut evaluations = scores.iter().flatten().count();
+    let mut evaluations = points.len();
     let Some((candidate, mut value)) = argmax(scores.iter().copied()) else {
         return Err(CoreError::InvalidState(format!(
             "no admissible control: every candidate step from {robot:?} leaves the free space"
@@ -166,7 +193,7 @@ where
     let mut u = controls[candidate];
 
     if cfg.refine {
-        let (r0, phi0) = if candidate == 0 {
+        let (mut r, mut phi) = if candidate == 0 {
             // Staying is best: probe outwards along the best heading of the innermost ring.
             let inner = argmax(scores[1..=cfg.n_headings].iter().copied());
             (0.0, inner.map_or(0.0, |(j, _)| heading(j, cfg.n_headings)))
@@ -177,24 +204,22 @@ where
                 heading(c % cfg.n_headings, cfg.n_headings),
             )
         };
-        let (mut r, mut phi) = (r0, phi0);
         let mut dr = 0.5 * cfg.u_max_m / cfg.n_radii as f64;
         let mut dphi = std::f64::consts::PI / cfg.n_headings as f64;
         for _ in 0..REFINE_ROUNDS {
             let probes = [(r, phi + dphi), (r, phi - dphi), ((r + dr).min(cfg.u_max_m), phi), ((r - dr).max(0.0), phi)];
-            // Skip the current point itself and inadmissible probes; evaluate the rest in parallel.
+            // Skip the current point itself and inadmissible probes.
             let probes: Vec<(f64, f64, [f64; 2])> = probes
                 .into_iter()
                 .filter(|&(pr, pphi)| !(pr == r && (pphi == phi || r == 0.0)))
                 .map(|(pr, pphi)| (pr, pphi, polar(pr, pphi)))
                 .filter(|&(_, _, pu)| admissible(step(robot, pu)))
                 .collect();
-            let probe_values: Vec<Result<f64>> =
-                probes.par_iter().map(|&(_, _, pu)| checked_value(&objective, step(robot, pu))).collect();
+            let points: Vec<Point> = probes.iter().map(|&(_, _, pu)| step(robot, pu)).collect();
+            let probe_values = evaluate(&objective, &points)?;
             evaluations += probes.len();
             let mut moved: Option<(f64, f64, [f64; 2], f64)> = None;
             for (&(pr, pphi, pu), pv) in probes.iter().zip(probe_values) {
-                let pv = pv?;
                 if pv > moved.map_or(value, |m| m.3) {
                     moved = Some((pr, pphi, pu, pv));
                 }
@@ -210,6 +235,25 @@ where
     Ok(Plan { u, next: step(robot, u), value, candidate, evaluations })
 }
 
+/// The objective at `points`, checked: one finite value per point.
+fn evaluate<F: Fn(&[Point]) -> Result<Vec<f64>>>(objective: &F, points: &[Point]) -> Result<Vec<f64>> {
+    if points.is_empty() {
+        return Ok(Vec::new());
+    }
+    let values = objective(points)?;
+    if values.len() != points.len() {
+        return Err(CoreError::InvalidState(format!(
+            "the objective returned {} values for {} points",
+            values.len(),
+            points.len()
+        )));
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(CoreError::InvalidState(format!("the objective is not finite at {:?}: {}", points[i], values[i])));
+    }
+    Ok(values)
+}
+
 /// Index and value of the first maximum of the present scores (`None` if all are absent).
 fn argmax(scores: impl Iterator<Item = Option<f64>>) -> Option<(usize, f64)> {
     let mut best: Option<(usize, f64)> = None;
@@ -221,15 +265,6 @@ fn argmax(scores: impl Iterator<Item = Option<f64>>) -> Option<(usize, f64)> {
         }
     }
     best
-}
-
-fn checked_value<F: Fn(Point) -> Result<f64>>(objective: &F, next: Point) -> Result<f64> {
-    let v = objective(next)?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(CoreError::InvalidState(format!("the objective is not finite at {next:?}: {v}")))
-    }
 }
 
 #[inline]
@@ -537,35 +572,34 @@ impl<'a> Evaluator<'a> {
         Ok(Self { ctx, objective, target, alpha_db2, tr_max: max_info_trace(&sensing), mask, avg_now_db2 })
     }
 
-    fn value(&self, q: Point) -> Result<ObjectiveValue> {
+    /// The objective at each of `qs` (one batch: `predict_many` and
+    /// `averaged_variance_after_many` are much cheaper per point than single calls).
+    fn values(&self, qs: &[Point]) -> Result<Vec<ObjectiveValue>> {
         let ctx = self.ctx;
-        let info = || ctx.sensing.info_trace(q, self.target);
-        let (raw, normalized) = match self.objective {
-            Objective::Chnl => {
-                let (_, var) = ctx.predictor.predict(q)?;
-                (var, var / self.alpha_db2)
-            }
-            Objective::Tgt => {
-                let (mean, var) = ctx.predictor.predict(q)?;
-                let j = probability_above(mean, var, ctx.threshold_db) * info();
-                (j, j / self.tr_max)
-            }
-            Objective::Tot { gamma } => {
-                let (mean, var) = ctx.predictor.predict(q)?;
-                let j_tgt = probability_above(mean, var, ctx.threshold_db) * info();
-                (j_tgt + gamma * var, j_tgt / self.tr_max + gamma * var / self.alpha_db2)
-            }
-            Objective::Unaware => {
-                let j = info();
-                (j, j / self.tr_max)
-            }
+        let info = |q: Point| ctx.sensing.info_trace(q, self.target);
+        let j_tgt = |q: Point, mean: f64, var: f64| probability_above(mean, var, ctx.threshold_db) * info(q);
+        let out = |raw: f64, normalized: f64| ObjectiveValue { raw, normalized };
+        Ok(match self.objective {
+            Objective::Unaware => qs.iter().map(|&q| out(info(q), info(q) / self.tr_max)).collect(),
             Objective::ChnlOptimal => {
-                let after = ctx.predictor.averaged_variance_after(q, Some(&self.mask))?;
-                let gain = self.avg_now_db2 - after;
-                (gain, gain / self.alpha_db2)
+                let after = ctx.predictor.averaged_variance_after_many(qs, Some(&self.mask))?;
+                after.iter().map(|a| out(self.avg_now_db2 - a, (self.avg_now_db2 - a) / self.alpha_db2)).collect()
             }
-        };
-        Ok(ObjectiveValue { raw, normalized })
+            Objective::Chnl => {
+                let (_, var) = ctx.predictor.predict_many(qs)?;
+                var.iter().map(|&s2| out(s2, s2 / self.alpha_db2)).collect()
+            }
+            Objective::Tgt | Objective::Tot { .. } => {
+                let gamma = if let Objective::Tot { gamma } = self.objective { gamma } else { 0.0 };
+                let (mean, var) = ctx.predictor.predict_many(qs)?;
+                let mut v = Vec::with_capacity(qs.len());
+                for ((&q, &m), &s2) in qs.iter().zip(&mean).zip(&var) {
+                    let j = j_tgt(q, m, s2);
+                    v.push(out(j + gamma * s2, j / self.tr_max + gamma * s2 / self.alpha_db2));
+                }
+                v
+            }
+        })
     }
 
     /// Next positions the planner may choose: W_f, away from the base station (log10(0)).
@@ -582,21 +616,25 @@ pub fn plan(ctx: &PlanContext<'_>, objective: Objective, cfg: &PlannerConfig) ->
     let cfg = cfg.validated()?;
     ctx.workspace.check_free("robot", ctx.robot)?;
     let ev = Evaluator::new(ctx, objective)?;
-    greedy_constrained(ctx.robot, &cfg, |q| ev.admissible(q), |q| ev.value(q).map(|v| v.normalized))
+    greedy_batch(
+        ctx.robot,
+        &cfg,
+        |q| ev.admissible(q),
+        |qs| Ok(ev.values(qs)?.into_iter().map(|v| v.normalized).collect()),
+    )
 }
 
 /// The objective at each of `points` [m] (any finite positions, feasible or not; not at the
 /// base station), from the same context as [`plan`] (`ctx.robot` is not used).
 pub fn objective_values(ctx: &PlanContext<'_>, objective: Objective, points: &[Point]) -> Result<Vec<ObjectiveValue>> {
     let ev = Evaluator::new(ctx, objective)?;
-    let values: Vec<Result<ObjectiveValue>> = points
-        .par_iter()
-        .map(|q| {
-            check_all_finite("points", q)?;
-            ev.value(*q)
-        })
-        .collect();
-    values.into_iter().collect()
+    for q in points {
+        check_all_finite("points", q)?;
+        if objective != Objective::Unaware {
+            checked_regressor("points", *q, ctx.predictor.config().base_station)?;
+        }
+    }
+    ev.values(points)
 }
 
 #[cfg(test)]
