@@ -16,6 +16,7 @@ numpy reference needs no estimator.
 
 from __future__ import annotations
 
+import os
 import time
 from functools import partial
 from pathlib import Path
@@ -204,7 +205,8 @@ def run(quick: bool) -> str:
             "One greedy decision: Rust `ca.plan_step` (incremental predictor, O(k^2) per candidate; "
             "O(kM) for chnl_optimal) vs numpy re-solving the kriging system per decision and evaluating "
             "the same 65 candidates (16 headings x 4 radii + stay; belief grid 32 x 32 for chnl_optimal). "
-            "Best of several runs.\n",
+            f"Best of several runs. Rust evaluates candidates on {os.environ.get('RAYON_NUM_THREADS', os.cpu_count())} "
+            f"rayon threads; numpy BLAS threads: {os.environ.get('OPENBLAS_NUM_THREADS', 'default')}.\n",
             table,
             "\n### Optimal channel-learning step vs the max-variance heuristic\n",
             text,
