@@ -11,6 +11,7 @@ mod convert;
 mod error;
 mod estimation;
 mod geometry;
+mod planning;
 mod prediction;
 mod sim;
 mod tracking;
@@ -27,6 +28,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     estimation::register(m)?;
     prediction::register(m)?;
     tracking::register(m)?;
+    planning::register(m)?;
     sim::register(m)?;
     Ok(())
 }
