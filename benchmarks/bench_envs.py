@@ -116,9 +116,8 @@ def vector_rates(quick: bool, env_id: str = "commaware/TargetTracking-v0") -> li
     n_envs = 2 * cores
     steps = 100 if quick else STEPS
     actions = np.repeat(sweep_actions(steps)[:, None, :], n_envs, axis=1)
-    rows = []
-    for threads in range(1, cores + 1):
-        venv = gym.make_vec(
+    venvs = {
+        threads: gym.make_vec(
             env_id,
             num_envs=n_envs,
             vectorization_mode="vector_entry_point",
@@ -126,15 +125,17 @@ def vector_rates(quick: bool, env_id: str = "commaware/TargetTracking-v0") -> li
             robot_start=(0.25, 0.25),
             max_episode_steps=STEPS,
         )
-        best = np.inf
-        for rep in range(1 if quick else 2):
+        for threads in range(1, cores + 1)
+    }
+    best = dict.fromkeys(venvs, np.inf)
+    for rep in range(1 if quick else 3):  # interleaved, best of: load on a shared machine drifts
+        for threads, venv in venvs.items():
             t0 = time.perf_counter()
             venv.reset(seed=rep)
             for a in actions:
                 venv.step(a)
-            best = min(best, time.perf_counter() - t0)
-        rows.append((threads, n_envs, n_envs * steps / best))
-        venv.close()
+            best[threads] = min(best[threads], time.perf_counter() - t0)
+    rows = [(threads, n_envs, n_envs * steps / best[threads]) for threads in venvs]
     return rows
 
 
@@ -149,8 +150,8 @@ def parallel_capacity(workers: int) -> float:
             p.wait()
         return time.perf_counter() - t0
 
-    one = min(wall(1) for _ in range(2))
-    many = min(wall(workers) for _ in range(2))
+    one = min(wall(1) for _ in range(3))
+    many = min(wall(workers) for _ in range(3))
     return workers * one / many
 
 
@@ -272,8 +273,8 @@ def run(quick: bool = False) -> str:
     cores = os.cpu_count() or 1
     lines += [
         "",
-        f"Calibration: {cores} concurrent pure-compute processes ran at {parallel_capacity(cores):.2f}x the "
-        "throughput of one during this run (the thread speed-up above cannot exceed it on a shared machine).",
+        f"Load calibration (a shared machine): {cores} concurrent pure-compute processes ran at "
+        f"{parallel_capacity(cores):.2f}x the throughput of one right after this measurement.",
     ]
     lines += [
         "",
