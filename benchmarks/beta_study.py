@@ -68,13 +68,14 @@ def cell_centres(cells: np.ndarray) -> np.ndarray:
     return np.column_stack([(cells % N_SIDE + 0.5) * RES_M, (cells // N_SIDE + 0.5) * RES_M])
 
 
-def exact_field(rng: np.random.Generator, X: np.ndarray, mp_mean: float) -> np.ndarray:
-    """SNR [dB] at X: path loss + exact shadowing + Rician multipath (mean removed)."""
+def exact_field(rng: np.random.Generator, X: np.ndarray, mp_mean: float | None) -> np.ndarray:
+    """SNR [dB] at X: path loss + exact shadowing + Rician multipath (mean removed; none if
+    ``mp_mean`` is None)."""
     d = np.linalg.norm(X[:, None, :] - X[None, :, :], axis=2)
     xi = np.linalg.cholesky(ALPHA * np.exp(-d / BETA)) @ rng.standard_normal(len(X))
     k = RICIAN_K
     h = np.sqrt(k / (k + 1)) + np.sqrt(0.5 / (k + 1)) * (rng.standard_normal(len(X)) + 1j * rng.standard_normal(len(X)))
-    omega = 10.0 * np.log10(np.abs(h) ** 2) - mp_mean
+    omega = 0.0 if mp_mean is None else 10.0 * np.log10(np.abs(h) ** 2) - mp_mean
     pl = THETA[0] - 10.0 * THETA[1] * np.log10(np.linalg.norm(X - BS, axis=1))
     return pl + xi + omega
 
@@ -89,11 +90,11 @@ def estimates(X: np.ndarray, y: np.ndarray, mp_var: float) -> list[float]:
         except ca.InvalidStateError:
             out.append(float("nan"))
     out.append(ca.estimate_beta_ml(X, y, BS))
-    out.append(ca.estimate_beta_ml(X, y, BS, noise_var=mp_var))
+    out.append(ca.estimate_beta_ml(X, y, BS, noise_var=mp_var) if mp_var > 0 else out[-1])
     return out
 
 
-def one_field(f: int, seed: int, exact: bool, mp_mean: float, mp_var: float) -> dict[float, list[float]]:
+def one_field(f: int, seed: int, exact: bool, mp_mean: float | None, mp_var: float) -> dict[float, list[float]]:
     rng = np.random.default_rng([seed, f])
     n = N_SIDE * N_SIDE
     sets = {p: rng.choice(n, size=round(p * n), replace=False) for p in FRACTIONS}
@@ -103,8 +104,9 @@ def one_field(f: int, seed: int, exact: bool, mp_mean: float, mp_var: float) -> 
         snr = lambda cells: np.array([values[c] for c in cells.tolist()])  # noqa: E731
     else:
         ws = ca.Workspace(x=(0.0, EXTENT_M), y=(0.0, EXTENT_M), resolution=RES_M)
+        fading = "none" if mp_mean is None else "rician"
         params = ca.ChannelParams(
-            k_db=THETA[0], n_pl=THETA[1], alpha=ALPHA, beta=BETA, fading="rician", rician_k=RICIAN_K
+            k_db=THETA[0], n_pl=THETA[1], alpha=ALPHA, beta=BETA, fading=fading, rician_k=RICIAN_K
         )
         flat = np.asarray(ca.simulate_channel(ws, base_station=tuple(BS), params=params, seed=seed + f).snr_db).ravel()
         snr = lambda cells: flat[cells]  # noqa: E731
@@ -159,12 +161,20 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--exact-sampler", action="store_true", help="draw the field only at the sampled cells")
     parser.add_argument("--jobs", type=int, default=1, help="fields in parallel (threads; the GIL is released)")
-    parser.add_argument("--out", default=str(HERE / "beta_study.md"))
-    parser.add_argument("--figure", default=str(HERE / "figures" / "beta_study.png"))
+    parser.add_argument(
+        "--no-multipath", action="store_true", help="control run without multipath (the Gaussian model is exact)"
+    )
+    parser.add_argument("--out", default=None, help="markdown output (default benchmarks/beta_study[_no_multipath].md)")
+    parser.add_argument("--figure", default=None, help="figure (default benchmarks/figures/beta_study[...].png)")
     args = parser.parse_args()
+    tag = "_no_multipath" if args.no_multipath else ""
+    args.out = args.out or str(HERE / f"beta_study{tag}.md")
+    args.figure = args.figure or str(HERE / "figures" / f"beta_study{tag}.png")
     if not args.exact_sampler and not hasattr(ca, "simulate_channel"):
         parser.error("commaware.simulate_channel is not available in this build: pass --exact-sampler")
     mp_mean, mp_var = multipath_moments(RICIAN_K)
+    if args.no_multipath:
+        mp_mean, mp_var = None, 0.0
     t0 = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         jobs = pool.map(lambda f: one_field(f, args.seed, args.exact_sampler, mp_mean, mp_var), range(args.fields))
@@ -179,11 +189,16 @@ def main() -> None:
         [
             "## beta estimators on the paper's learning scenario\n",
             f"`python -m benchmarks.beta_study --fields {args.fields} --seed {args.seed}"
-            f"{' --exact-sampler' if args.exact_sampler else ''}`; fields from {sampler}; "
-            f"{time.perf_counter() - t0:.0f} s.\n",
-            f"Workspace [0, 50]^2 m at 0.5 m, q_b = (30, 30), theta = (-12.89, 3.0), alpha = 4 dB^2, "
-            f"**beta = 10 m**, Rician K = 5 multipath: E[10 log10 |h|^2] = {mp_mean:.4f} dB (removed), "
-            f"sigma_omega^2 = {mp_var:.3f} dB^2 (Monte Carlo, 4e6 draws). Eq. 6 uses the default binning "
+            f"{' --exact-sampler' if args.exact_sampler else ''}{' --no-multipath' if args.no_multipath else ''}`; "
+            f"fields from {sampler}; {time.perf_counter() - t0:.0f} s.\n",
+            "Workspace [0, 50]^2 m at 0.5 m, q_b = (30, 30), theta = (-12.89, 3.0), alpha = 4 dB^2, "
+            + (
+                "**beta = 10 m**, no multipath (control run: the nugget row equals the no-nugget row). "
+                if mp_mean is None
+                else f"**beta = 10 m**, Rician K = 5 multipath: E[10 log10 |h|^2] = {mp_mean:.4f} dB (removed), "
+                f"sigma_omega^2 = {mp_var:.3f} dB^2 (Monte Carlo, 4e6 draws). "
+            )
+            + "Eq. 6 uses the default binning "
             "(pairs up to half the largest distance, 20 bins); 'failed' counts fields where no bin has "
             "0 < rho~ < alpha.\n",
             table(results),
