@@ -6,10 +6,13 @@
 // PyO3 extracts arguments by value and returns nested tuples for pickling.
 #![allow(clippy::needless_pass_by_value, clippy::type_complexity)]
 
+mod channel;
 mod convert;
 mod error;
 mod estimation;
 mod geometry;
+mod prediction;
+mod tracking;
 
 use pyo3::prelude::*;
 
@@ -20,5 +23,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     error::register(m)?;
     geometry::register(m)?;
     estimation::register(m)?;
+    prediction::register(m)?;
+    tracking::register(m)?;
+    channel::register(m)?;
     Ok(())
 }
