@@ -104,10 +104,8 @@ def one_field(f: int, seed: int, exact: bool, mp_mean: float | None, mp_var: flo
         snr = lambda cells: np.array([values[c] for c in cells.tolist()])  # noqa: E731
     else:
         ws = ca.Workspace(x=(0.0, EXTENT_M), y=(0.0, EXTENT_M), resolution=RES_M)
-        fading = "none" if mp_mean is None else "rician"
-        params = ca.ChannelParams(
-            k_db=THETA[0], n_pl=THETA[1], alpha=ALPHA, beta=BETA, fading=fading, rician_k=RICIAN_K
-        )
+        fading = {"fading": "none"} if mp_mean is None else {"fading": "rician", "rician_k": RICIAN_K}
+        params = ca.ChannelParams(k_db=THETA[0], n_pl=THETA[1], alpha=ALPHA, beta=BETA, **fading)
         flat = np.asarray(ca.simulate_channel(ws, base_station=tuple(BS), params=params, seed=seed + f).snr_db).ravel()
         snr = lambda cells: flat[cells]  # noqa: E731
     return {p: estimates(cell_centres(c), snr(c), mp_var) for p, c in sets.items()}
