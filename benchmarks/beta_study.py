@@ -23,8 +23,9 @@ omega = 10 log10 |h|^2 - E[10 log10 |h|^2], h ~ CN(sqrt(K/(K+1)), 1/(K+1)).
 
 Usage::
 
-    python -m benchmarks.beta_study --fields 200            # needs commaware.simulate_channel
-    python -m benchmarks.beta_study --fields 200 --exact-sampler
+    python -m benchmarks.beta_study --fields 200                  # -> beta_study.md
+    python -m benchmarks.beta_study --fields 200 --exact-sampler  # -> beta_study_exact.md
+    python -m benchmarks.beta_study --fields 200 --no-multipath   # -> beta_study_no_multipath.md
 """
 
 from __future__ import annotations
@@ -162,10 +163,10 @@ def main() -> None:
     parser.add_argument(
         "--no-multipath", action="store_true", help="control run without multipath (the Gaussian model is exact)"
     )
-    parser.add_argument("--out", default=None, help="markdown output (default benchmarks/beta_study[_no_multipath].md)")
+    parser.add_argument("--out", default=None, help="default benchmarks/beta_study[_exact][_no_multipath].md")
     parser.add_argument("--figure", default=None, help="figure (default benchmarks/figures/beta_study[...].png)")
     args = parser.parse_args()
-    tag = "_no_multipath" if args.no_multipath else ""
+    tag = ("_exact" if args.exact_sampler else "") + ("_no_multipath" if args.no_multipath else "")
     args.out = args.out or str(HERE / f"beta_study{tag}.md")
     args.figure = args.figure or str(HERE / "figures" / f"beta_study{tag}.png")
     if not args.exact_sampler and not hasattr(ca, "simulate_channel"):
