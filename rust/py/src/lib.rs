@@ -13,6 +13,7 @@ mod estimation;
 mod geometry;
 mod planning;
 mod prediction;
+mod sim;
 mod tracking;
 
 use pyo3::prelude::*;
@@ -23,10 +24,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     error::register(m)?;
     geometry::register(m)?;
+    channel::register(m)?;
     estimation::register(m)?;
     prediction::register(m)?;
     tracking::register(m)?;
-    channel::register(m)?;
     planning::register(m)?;
+    sim::register(m)?;
     Ok(())
 }
