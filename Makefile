@@ -10,14 +10,18 @@ export CARGO_TERM_COLOR := never
 
 .PHONY: setup setup-train build demo lint test test-rust test-python bench figures clean
 
+# The dependency lists live once, in pyproject.toml; this prints those of the given extras.
+DEPS = $(PY) -c 'import sys, tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
+	print(" ".join(d for d in p["dependencies"] + [d for e in sys.argv[1:] for d in p["optional-dependencies"][e]]))'
+
 $(VENV)/.base: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "maturin>=1.9.4,<2" numpy "gymnasium>=1.4,<2" matplotlib tqdm pyyaml pytest hypothesis ruff mypy scipy threadpoolctl
+	$(PY) -m pip install -q "maturin>=1.9.4,<2" $$($(DEPS) dev)
 	touch $@
 
 $(VENV)/.train: $(VENV)/.base
-	$(PY) -m pip install -q torch "stable-baselines3>=2.9" tensorboard moviepy
+	$(PY) -m pip install -q $$($(DEPS) train)
 	touch $@
 
 setup: $(VENV)/.base build
@@ -40,8 +44,9 @@ lint: $(VENV)/.base
 test-rust:
 	cargo test --workspace --exclude commaware-py
 
+# COMMAWARE_NO_SKIP: with every extra installed, a skipped test is a missing install step: fail.
 test-python: setup-train
-	$(PY) -m pytest -q
+	COMMAWARE_NO_SKIP=1 $(PY) -m pytest -q -rs
 
 test: setup-train lint test-rust test-python
 
