@@ -162,7 +162,7 @@ def run(quick: bool) -> str:
             f"numpy ~ k^{slope(ks, [r[2] for r in rows]):.2f}."
         )
     plot(results)
-    lines.append(f"\n![prediction](figures/{FIG.name})\n")
+    lines.append(f"\n![prediction](benchmarks/figures/{FIG.name})\n")
     return "\n".join(lines)
 
 

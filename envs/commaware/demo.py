@@ -19,19 +19,33 @@ import time
 import numpy as np
 
 import commaware as ca
+from commaware import scenarios
 
-#: The paper's learning scenario (Sec. III-A). The workspace size is not in the paper:
-#: 50 m x 50 m at 0.5 m makes the -55 dB connectivity region (a disc of ~25 m around q_b)
-#: fill about half of it, as in Fig. 3.
-WORKSPACE = {"x": (0.0, 50.0), "y": (0.0, 50.0), "resolution": 0.5}
-BASE_STATION = (30.0, 30.0)
-THRESHOLD_DB = -55.0
+#: The default scenario: the paper's learning scenario (Sec. III-A), as the Rust core defines it.
+SCENARIO = scenarios.PRESETS["paper_learning"]
+BASE_STATION = SCENARIO["base_station"]
+THRESHOLD_DB = SCENARIO["threshold_db"]
 
 
-def run(seed: int = 0, fraction: float = 0.01, out: str | None = "demo.png") -> dict[str, float]:
-    """Runs the demo and returns the error metrics (also printed)."""
-    ws = ca.Workspace(**WORKSPACE)
-    params = ca.ChannelParams()
+def run(seed: int = 0, fraction: float | None = None, out: str | None = "demo.png") -> dict[str, float]:
+    """Runs the demo and returns the error metrics (also printed).
+
+    Args:
+        seed: seed of the simulated channel and of the measurement positions.
+        fraction: fraction of the cells measured (default: the scenario's prior fraction, 1 %).
+        out: PNG path, or None for no plot.
+    """
+    sc = SCENARIO
+    fraction = sc["prior_fraction"] if fraction is None else fraction
+    ws = ca.Workspace(sc["x"], sc["y"], sc["resolution"], list(sc["obstacles"]))
+    params = ca.ChannelParams(
+        k_db=sc["k_db"],
+        n_pl=sc["n_pl"],
+        alpha=sc["alpha"],
+        beta=sc["beta"],
+        fading=sc["fading"],
+        rician_k=sc["rician_k"],
+    )
     truth = ca.simulate_channel(ws, BASE_STATION, params, seed=seed)
     grid = ws.grid_points()
     rng = np.random.default_rng(seed)
@@ -98,7 +112,7 @@ def plot(ws, truth, mean, std, p_conn, X, out: str) -> None:
         (truth.snr_db, "true SNR [dB]", "viridis", (vmin, vmax)),
         (mean, "predicted mean SNR [dB] (Eq. 7)", "viridis", (vmin, vmax)),
         (std, "predicted std [dB] (Eq. 10)", "magma", (None, None)),
-        (p_conn, "P(SNR >= -55 dB) = Q((T - mean)/std)", "RdYlGn", (0.0, 1.0)),
+        (p_conn, f"P(SNR >= {THRESHOLD_DB:g} dB) = Q((T - mean)/std)", "RdYlGn", (0.0, 1.0)),
     ]
     for ax, (img, title, cmap, (lo, hi)) in zip(axes.flat, panels, strict=True):
         im = ax.imshow(img, origin="lower", extent=extent, cmap=cmap, vmin=lo, vmax=hi)
@@ -110,7 +124,9 @@ def plot(ws, truth, mean, std, p_conn, X, out: str) -> None:
         ax.set_title(title)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-    fig.suptitle(f"commaware demo: {len(X)} measurements, white contour = -55 dB threshold, red = base station")
+    fig.suptitle(
+        f"commaware demo: {len(X)} measurements, white contour = {THRESHOLD_DB:g} dB threshold, red = base station"
+    )
     fig.savefig(out, dpi=90)
     plt.close(fig)
 
@@ -118,7 +134,7 @@ def plot(ws, truth, mean, std, p_conn, X, out: str) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--fraction", type=float, default=0.01, help="fraction of the cells measured")
+    parser.add_argument("--fraction", type=float, default=None, help="fraction of the cells measured (default 1 %%)")
     parser.add_argument("--out", default="demo.png", help="PNG to write ('' for none)")
     args = parser.parse_args()
     run(args.seed, args.fraction, args.out or None)
