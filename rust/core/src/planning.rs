@@ -43,7 +43,7 @@ use rayon::prelude::*;
 use crate::channel::{MIN_BS_DISTANCE_M, checked_regressor};
 use crate::error::{CoreError, Result, check_all_finite, check_finite, check_non_negative, check_positive};
 use crate::geometry::{Point, Workspace, dist};
-use crate::prediction::{ChannelPredictor, gaussian_q};
+use crate::prediction::{ChannelPredictor, probability_above};
 use crate::tracking::SensingModel;
 
 /// Rounds of compass search in (heading, radius) after the candidate scan (at most 4
@@ -505,19 +505,6 @@ pub struct ObjectiveValue {
 /// tr_max = (1 + 1/rho) / eps [m^-2]: tr(Lambda^-1) at the sweet spot r = r_s, its maximum.
 pub fn max_info_trace(sensing: &SensingModel) -> f64 {
     (1.0 + 1.0 / sensing.rho) / sensing.eps
-}
-
-/// P(Y >= T) = Q((T - mean) / sd) for a Gaussian prediction; with sd = 0 the step function
-/// (1 if mean >= T), as `ChannelPredictor::connection_probability`.
-fn probability_above(mean_db: f64, var_db2: f64, threshold_db: f64) -> f64 {
-    let sd = var_db2.sqrt();
-    if sd > 0.0 {
-        gaussian_q((threshold_db - mean_db) / sd)
-    } else if mean_db >= threshold_db {
-        1.0
-    } else {
-        0.0
-    }
 }
 
 /// An objective bound to a context, validated once per decision.

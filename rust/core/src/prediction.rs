@@ -886,8 +886,9 @@ impl ChannelPredictor {
     }
 }
 
-/// P(N(mean, var) >= T); a step function when var = 0.
-fn probability_above(mean: f64, var: f64, threshold_db: f64) -> f64 {
+/// P(N(mean_db, var_db2) >= T) = Q((T - mean) / sd), the connection probability of Eq. 19;
+/// the step function (1 if mean >= T) when var = 0. Shared by the planner and the environment.
+pub fn probability_above(mean: f64, var: f64, threshold_db: f64) -> f64 {
     let sd = var.sqrt();
     if sd > 0.0 {
         gaussian_q((threshold_db - mean) / sd)

@@ -44,7 +44,7 @@ use crate::channel::{ChannelMap, ChannelSimulator, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, Workspace, dist};
 use crate::planning::{self, Objective, PlanContext, PlannerConfig};
-use crate::prediction::{ChannelPredictor, PredictorConfig, gaussian_q};
+use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above};
 use crate::rng::{Stream, stream};
 use crate::tracking::{Mat2, PacketDropKalman, SensingModel, TargetModel, sample_observation};
 
@@ -231,18 +231,6 @@ enum TruthSource {
     Simulated(ChannelSimulator),
     /// A user-supplied map (measured, ray-traced ...), the same every episode.
     User(ChannelMap),
-}
-
-/// P(N(mean, var) >= T); the step function when var = 0 (as the predictor's).
-fn probability_above(mean_db: f64, var_db2: f64, threshold_db: f64) -> f64 {
-    let sd = var_db2.sqrt();
-    if sd > 0.0 {
-        gaussian_q((threshold_db - mean_db) / sd)
-    } else if mean_db >= threshold_db {
-        1.0
-    } else {
-        0.0
-    }
 }
 
 #[inline]
