@@ -351,6 +351,24 @@ fn brent_min(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f
     (x, fx)
 }
 
+/// The checks shared by every fit at a given beta: the regressor column of H (Eq. 3),
+/// beta > 0, noise_var >= 0, and distinct positions when there is no nugget (R' singular).
+fn checked_fit_inputs(
+    points: &[Point],
+    y_db: &[f64],
+    base_station: Point,
+    beta_m: f64,
+    noise_var_db2: f64,
+) -> Result<Vec<f64>> {
+    let h1 = regressor_column(points, y_db, base_station)?;
+    check_positive("beta", beta_m)?;
+    check_non_negative("noise_var", noise_var_db2)?;
+    if noise_var_db2 == 0.0 {
+        check_distinct(points)?;
+    }
+    Ok(h1)
+}
+
 /// Eq. 4: ML (GLS) theta and alpha given beta.
 ///
 /// * `noise_var_db2 = 0`: the closed form of Eq. 4. With `L L^T = R'(beta)`,
@@ -369,11 +387,8 @@ pub fn gls(
     beta_m: f64,
     noise_var_db2: f64,
 ) -> Result<PathLossFit> {
-    let h1 = regressor_column(points, y_db, base_station)?;
-    check_positive("beta", beta_m)?;
-    check_non_negative("noise_var", noise_var_db2)?;
+    let h1 = checked_fit_inputs(points, y_db, base_station, beta_m, noise_var_db2)?;
     if noise_var_db2 == 0.0 {
-        check_distinct(points)?;
         let l = factor_correlation(points, beta_m)?;
         Whitened::new(&l, &h1, y_db).fit()
     } else {
@@ -422,12 +437,7 @@ pub fn profile_log_likelihood(
     beta_m: f64,
     noise_var_db2: f64,
 ) -> Result<f64> {
-    let h1 = regressor_column(points, y_db, base_station)?;
-    check_positive("beta", beta_m)?;
-    check_non_negative("noise_var", noise_var_db2)?;
-    if noise_var_db2 == 0.0 {
-        check_distinct(points)?;
-    }
+    let h1 = checked_fit_inputs(points, y_db, base_station, beta_m, noise_var_db2)?;
     let scale = ols(points, y_db, base_station)?.alpha_db2;
     ProfileLikelihood { points, h1: &h1, y_db, noise_var: noise_var_db2, scale }.at(beta_m)
 }

@@ -634,7 +634,12 @@ mod tests {
         Workspace::new((0.0, side), (0.0, side), 1.0, &[]).unwrap()
     }
 
-    fn brute_force(ws: &Workspace, robot: Point, cfg: &PlannerConfig, f: &dyn Fn(Point) -> f64) -> (usize, f64) {
+    pub(super) fn brute_force(
+        ws: &Workspace,
+        robot: Point,
+        cfg: &PlannerConfig,
+        f: &dyn Fn(Point) -> f64,
+    ) -> (usize, f64) {
         let mut best = (usize::MAX, f64::NEG_INFINITY);
         for (i, u) in candidate_controls(cfg).into_iter().enumerate() {
             let next = step(robot, u);
@@ -841,15 +846,9 @@ mod objective_tests {
 
     const COARSE: PlannerConfig = PlannerConfig { u_max_m: 2.0, n_headings: 12, n_radii: 3, refine: false };
 
+    /// The brute-force argmax of the generic tests, on the coarse candidate set.
     fn brute(ws: &Workspace, robot: Point, f: impl Fn(Point) -> f64) -> (usize, f64) {
-        let mut best = (usize::MAX, f64::NEG_INFINITY);
-        for (i, u) in candidate_controls(&COARSE).into_iter().enumerate() {
-            let q = step(robot, u);
-            if ws.is_free(q) && f(q) > best.1 {
-                best = (i, f(q));
-            }
-        }
-        best
+        super::tests::brute_force(ws, robot, &COARSE, &f)
     }
 
     #[test]
