@@ -165,10 +165,11 @@ pub fn path_loss_db(q: Point, base_station: Point, theta: [f64; 2]) -> f64 {
     h[0] * theta[0] + h[1] * theta[1]
 }
 
-/// Normalised shadowing correlation R'(d) = e^{-d / beta} (Eq. 2 divided by alpha).
-#[inline]
+/// Normalised shadowing correlation R'(d) = e^{-d / beta} (Eq. 2 divided by alpha), with the
+/// vectorisable [`crate::special::exp`] (the hot loop of every predictor update).
+#[inline(always)]
 pub fn correlation(d_m: f64, beta_m: f64) -> f64 {
-    (-d_m / beta_m).exp()
+    crate::special::exp(-d_m / beta_m)
 }
 
 // ---- simulator (ground truth): path loss + shadowing (circulant embedding) + multipath ----

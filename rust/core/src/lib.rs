@@ -16,6 +16,9 @@
 //! | [`tracking`] | Eq. 14-18: sensing model, Kalman filter over a packet-dropping link |
 //! | [`planning`] | Eq. 12-13, 19-21: objectives and the greedy planner |
 //! | [`sim`] | Sec. III: the environment transition |
+//!
+//! [`linalg`] (the growable Cholesky factor) and [`simd`] (run-time CPU dispatch of the hot
+//! loops, bit-identical on every CPU) are infrastructure below them.
 
 pub mod channel;
 pub mod error;
@@ -26,6 +29,7 @@ pub mod planning;
 pub mod prediction;
 pub mod rng;
 pub mod sim;
+pub mod simd;
 pub mod special;
 pub mod tracking;
 

@@ -5,6 +5,7 @@
 //! substitution), which is what makes adding a measurement incremental instead of a re-solve.
 
 use crate::error::{CoreError, Result};
+use crate::simd::{dot_n, multiversion};
 
 /// Relative pivot floor: a new pivot `d^2 <= PIVOT_FLOOR * diag` means the new row is
 /// (numerically) a linear combination of the old ones.
@@ -48,6 +49,13 @@ impl Cholesky {
         assert_eq!(cross.len(), self.n, "Cholesky::push: cross has the wrong length");
         let mut l = cross.to_vec();
         self.solve_lower_in_place(&mut l);
+        self.push_solved(l, diag)
+    }
+
+    /// [`Cholesky::push`] with `l = L^-1 cross` already solved (e.g. together with another
+    /// right-hand side by [`Cholesky::solve_lower_two_in_place`]).
+    pub fn push_solved(&mut self, mut l: Vec<f64>, diag: f64) -> Result<&[f64]> {
+        assert_eq!(l.len(), self.n, "Cholesky::push_solved: l has the wrong length");
         let d2 = diag - l.iter().map(|v| v * v).sum::<f64>();
         if !(d2.is_finite() && d2 > PIVOT_FLOOR * diag.abs()) {
             return Err(CoreError::not_pd(
@@ -64,11 +72,14 @@ impl Cholesky {
     /// Solves `L x = b` in place (forward substitution), O(k^2).
     pub fn solve_lower_in_place(&self, b: &mut [f64]) {
         assert_eq!(b.len(), self.n, "Cholesky::solve_lower_in_place: wrong length");
-        for i in 0..self.n {
-            let r = self.row(i);
-            let s = dot(&r[..i], &b[..i]);
-            b[i] = (b[i] - s) / r[i];
-        }
+        forward_substitute(&self.data, b);
+    }
+
+    /// Solves `L x = a` and `L y = b` in place in one pass over `L` (half the memory traffic
+    /// of two solves); bit-identical to two [`Cholesky::solve_lower_in_place`] calls.
+    pub fn solve_lower_two_in_place(&self, a: &mut [f64], b: &mut [f64]) {
+        assert!(a.len() == self.n && b.len() == self.n, "Cholesky::solve_lower_two_in_place: wrong length");
+        forward_substitute_two(&self.data, a, b);
     }
 
     /// Reserves memory for `additional` more rows (so that pushing them does not reallocate).
@@ -114,20 +125,52 @@ impl Cholesky {
     }
 }
 
-/// Dot product with four independent accumulators (fixed order: deterministic), so the
-/// forward substitution is not bound by the latency of one serial sum.
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    let mut acc = [0.0; 4];
-    for (x, y) in ca.zip(cb) {
-        for j in 0..4 {
-            acc[j] += x[j] * y[j];
+/// Rows solved together in [`forward_substitute_n`].
+const SUB_ROWS: usize = 4;
+
+/// `b_r <- L^-1 b_r` for each right-hand side, for the packed rows `data` of `L` (row `i` at
+/// `i (i + 1) / 2`). Rows go in groups of [`SUB_ROWS`]: their dot products with the solved
+/// prefix are independent (they overlap instead of waiting on each other), then the group's
+/// small triangle is solved in order. The arithmetic of each right-hand side does not depend
+/// on the others or on the CPU ([`crate::simd`]).
+#[inline(always)]
+fn forward_substitute_n<const N: usize>(data: &[f64], mut bs: [&mut [f64]; N]) {
+    let n = bs[0].len();
+    let mut i0 = 0;
+    while i0 < n {
+        let i1 = (i0 + SUB_ROWS).min(n);
+        let mut s = [[0.0; N]; SUB_ROWS];
+        for (si, i) in s.iter_mut().zip(i0..i1) {
+            let start = i * (i + 1) / 2;
+            let prefixes: [&[f64]; N] = std::array::from_fn(|r| &bs[r][..i0]);
+            *si = dot_n(&data[start..start + i0], prefixes);
         }
+        for i in i0..i1 {
+            let row = &data[i * (i + 1) / 2..][..=i];
+            for (r, b) in bs.iter_mut().enumerate() {
+                let mut v = b[i] - s[i - i0][r];
+                for j in i0..i {
+                    v -= row[j] * b[j];
+                }
+                b[i] = v / row[i];
+            }
+        }
+        i0 = i1;
     }
-    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+multiversion! {
+    /// [`forward_substitute_n`] for one right-hand side.
+    fn forward_substitute(data: &[f64], b: &mut [f64]) {
+        forward_substitute_n(data, [b]);
+    }
+}
+
+multiversion! {
+    /// [`forward_substitute_n`] for two right-hand sides.
+    fn forward_substitute_two(data: &[f64], a: &mut [f64], b: &mut [f64]) {
+        forward_substitute_n(data, [a, b]);
+    }
 }
 
 #[cfg(test)]
@@ -156,6 +199,20 @@ mod tests {
             let ax: f64 = (0..6).map(|j| a[i][j] * x[j]).sum();
             assert_relative_eq!(ax, b[i], epsilon = 1e-12);
         }
+    }
+
+    #[test]
+    fn two_right_hand_sides_solve_as_two_single_solves() {
+        let a = spd(37);
+        let c = Cholesky::from_fn(37, |i, j| a[i][j]).unwrap();
+        let b1: Vec<f64> = (0..37).map(|i| (f64::from(i) * 0.3).sin()).collect();
+        let b2: Vec<f64> = (0..37).map(|i| f64::from(i) - 9.5).collect();
+        let (mut x1, mut x2) = (b1.clone(), b2.clone());
+        c.solve_lower_two_in_place(&mut x1, &mut x2);
+        let (mut y1, mut y2) = (b1, b2);
+        c.solve_lower_in_place(&mut y1);
+        c.solve_lower_in_place(&mut y2);
+        assert_eq!((x1, x2), (y1, y2));
     }
 
     #[test]

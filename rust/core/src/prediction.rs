@@ -55,12 +55,54 @@ use crate::error::{CoreError, Result, check_finite, check_non_negative, check_po
 use crate::estimation::{estimate_beta_ml, gls};
 use crate::geometry::{Point, dist};
 use crate::linalg::Cholesky;
+use crate::simd::{dot, multiversion};
 
 /// Gaussian tail probability `Q(x) = P(N(0, 1) > x) = erfc(x / sqrt 2) / 2`, accurate to a few
 /// ulp in relative terms over the whole range (fdlibm's `erfc` through the `libm` crate); no
 /// `1 - Phi` cancellation in the upper tail. `Q(-inf) = 1`, `Q(inf) = 0`, `Q(NaN) = NaN`.
 pub fn gaussian_q(x: f64) -> f64 {
     0.5 * libm::erfc(x * std::f64::consts::FRAC_1_SQRT_2)
+}
+
+/// Numerical Recipes' `erfcc` Chebyshev coefficients (2nd ed., sec. 6.2), constant first:
+/// `erfc(z) = t exp(-z^2 + P(t))`, `t = 1 / (1 + z / 2)`, relative error < 1.2e-7 for z >= 0.
+const ERFCC: [f64; 10] = [
+    -1.265_512_23,
+    1.000_023_68,
+    0.374_091_96,
+    0.096_784_18,
+    -0.186_288_06,
+    0.278_868_07,
+    -1.135_203_98,
+    1.488_515_87,
+    -0.822_152_23,
+    0.170_872_77,
+];
+
+/// `Q(x)` to float32 resolution (relative error < 2e-7: the fit's 1.2e-7 plus the rounding to
+/// float32): the `erfcc` fit ([`ERFCC`]) with the vectorisable [`crate::special::exp`],
+/// branch-free. The exact [`gaussian_q`] serves every float64 use; this one the float32
+/// connection-probability maps, about 1 ns a cell instead of 25.
+#[inline(always)]
+pub fn gaussian_q_f32(x: f64) -> f32 {
+    let z = (x * std::f64::consts::FRAC_1_SQRT_2).abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let mut p = ERFCC[9];
+    for c in ERFCC[..9].iter().rev() {
+        p = p * t + c;
+    }
+    let half_erfc = 0.5 * t * crate::special::exp(-z * z + p);
+    (if x >= 0.0 { half_erfc } else { 1.0 - half_erfc }) as f32
+}
+
+multiversion! {
+    /// `out_i = P(N(mean_i, var_i) >= T)` to float32 resolution ([`probability_above_f32`])
+    /// for whole maps, vectorised.
+    pub fn probability_above_f32_into(mean: &[f64], var: &[f64], threshold_db: f64, out: &mut [f32]) {
+        for ((o, m), v) in out.iter_mut().zip(mean).zip(var) {
+            *o = probability_above_f32(*m, *v, threshold_db);
+        }
+    }
 }
 
 /// Configuration of a [`ChannelPredictor`]: `None` parameters are estimated at `fit`.
@@ -102,12 +144,9 @@ impl PredictorConfig {
 const COLLINEAR_TOL: f64 = 1e-8;
 /// Relative residual below which alpha would be 0 (the path-loss model fits exactly).
 const RSS_TOL: f64 = 1e-24;
-/// Cells per chunk in an incremental row update. It runs on the calling thread: an env step
-/// is ~0.1-1 ms, too short for waking a thread pool to pay (batches of envs are parallel
-/// one level up). Per-cell arithmetic does not depend on any chunking, so results do not either.
-const ADD_CHUNK: usize = 512;
-/// Cells per block in a rebuild (a k x 64 block of w stays in cache).
-const REBUILD_CHUNK: usize = 64;
+/// Cells per block of the belief state. A block's new row (16 f64) stays in registers while
+/// its k old rows stream past, contiguous in memory (the one O(kM) pass of a step).
+const BLOCK: usize = 16;
 
 /// Everything derived from the measurements with beta and tau fixed.
 #[derive(Debug, Clone, PartialEq)]
@@ -165,8 +204,22 @@ impl Model {
 
     /// Appends one measurement (O(k^2)); fails, unchanged, if R' + tau I would be singular.
     fn push(&mut self, name: &str, q: Point, y_db: f64, h: [f64; 2], theta_given: Option<[f64; 2]>) -> Result<NewRow> {
-        let cross: Vec<f64> = self.points.iter().map(|p| corr(*p, q, self.beta_m)).collect();
-        let Ok(row) = self.chol.push(&cross, 1.0 + self.tau) else {
+        let mut l = corr_vec(&self.points, q, self.beta_m);
+        self.chol.solve_lower_in_place(&mut l);
+        self.push_solved(name, q, y_db, h, theta_given, l)
+    }
+
+    /// [`Model::push`] given `l = L^-1 r'(points, q)`.
+    fn push_solved(
+        &mut self,
+        name: &str,
+        q: Point,
+        y_db: f64,
+        h: [f64; 2],
+        theta_given: Option<[f64; 2]>,
+        l: Vec<f64>,
+    ) -> Result<NewRow> {
+        let Ok(row) = self.chol.push_solved(l, 1.0 + self.tau) else {
             let (j, d) = self
                 .points
                 .iter()
@@ -266,9 +319,25 @@ impl Model {
 
     /// w = L^-1 r'(q) for one point, O(k^2).
     fn whiten_correlation(&self, q: Point) -> Vec<f64> {
-        let mut w: Vec<f64> = self.points.iter().map(|p| corr(*p, q, self.beta_m)).collect();
+        let mut w = corr_vec(&self.points, q, self.beta_m);
         self.chol.solve_lower_in_place(&mut w);
         w
+    }
+
+    /// `[|w|^2, w^T y~, H~^T w]` of `w = L^-1 r'(q)`: the per-cell accumulators of [`Belief`]
+    /// for one arbitrary point, O(k^2).
+    fn point_acc(&self, q: Point) -> [f64; 4] {
+        self.acc_of(&self.whiten_correlation(q))
+    }
+
+    /// `[|w|^2, w^T y~, H~^T w]` of a whitened correlation vector `w`, O(k).
+    fn acc_of(&self, w: &[f64]) -> [f64; 4] {
+        let (mut b0, mut b1) = (0.0, 0.0);
+        for (v, hw) in w.iter().zip(&self.h_w) {
+            b0 += v * hw[0];
+            b1 += v * hw[1];
+        }
+        [dot(w, w), dot(w, &self.y_w), b0, b1]
     }
 
     /// The theta term's vector z = T_HH^-T g with g^T (H~^T H~)^-1 g = |z|^2.
@@ -282,7 +351,7 @@ impl Model {
 
 /// R'(a, b) = e^{-||a - b|| / beta} ([`correlation`]); the distance without `hypot`'s overflow
 /// guard (positions are metres), which is the hot loop of every update.
-#[inline]
+#[inline(always)]
 fn corr(a: Point, b: Point, beta_m: f64) -> f64 {
     let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
     correlation((dx * dx + dy * dy).sqrt(), beta_m)
@@ -304,38 +373,71 @@ fn givens_append(t: &mut [[f64; 3]; 3], mut v: [f64; 3]) {
     }
 }
 
-/// `tmp -= sum_i l[i] rows(i)`, rows in order, four at a time. The incremental update and the
-/// rebuild share it, so both produce bit-identical maps.
-#[inline]
-fn eliminate<'a>(tmp: &mut [f64], l: &[f64], rows: impl Fn(usize) -> &'a [f64]) {
-    let n = tmp.len();
-    let mut i = 0;
-    while i + 4 <= l.len() {
-        let (r0, r1, r2, r3) = (&rows(i)[..n], &rows(i + 1)[..n], &rows(i + 2)[..n], &rows(i + 3)[..n]);
-        let (l0, l1, l2, l3) = (l[i], l[i + 1], l[i + 2], l[i + 3]);
-        for j in 0..n {
-            tmp[j] -= l0 * r0[j] + l1 * r1[j] + l2 * r2[j] + l3 * r3[j];
+multiversion! {
+    /// `tmp -= sum_i l[i] row_i` for one block of cells (`rows`: `l.len()` rows of [`BLOCK`]
+    /// cells, contiguous), the rows in order four at a time. Every update of w (add, rebuild,
+    /// the look-ahead of `averaged_variance_after`) runs this arithmetic, so an incremental
+    /// add and a rebuild produce bit-identical maps on every CPU ([`crate::simd`]).
+    fn eliminate_block(tmp: &mut [f64; BLOCK], l: &[f64], rows: &[f64]) {
+        let mut t = *tmp;
+        let quads = l.len() / 4;
+        for (c, r) in l.chunks_exact(4).zip(rows.chunks_exact(4 * BLOCK)) {
+            for j in 0..BLOCK {
+                t[j] -= c[0] * r[j] + c[1] * r[BLOCK + j] + c[2] * r[2 * BLOCK + j] + c[3] * r[3 * BLOCK + j];
+            }
         }
-        i += 4;
+        for (li, r) in l[4 * quads..].iter().zip(rows[4 * quads * BLOCK..].chunks_exact(BLOCK)) {
+            for j in 0..BLOCK {
+                t[j] -= li * r[j];
+            }
+        }
+        *tmp = t;
     }
-    while i < l.len() {
-        let (r, li) = (&rows(i)[..n], l[i]);
-        for j in 0..n {
-            tmp[j] -= li * r[j];
+}
+
+multiversion! {
+    /// `r'(cells, q)` into the first `cells.len()` entries of a block (the rest 0).
+    fn corr_block(cells: &[Point], q: Point, beta_m: f64) -> [f64; BLOCK] {
+        let mut t = [0.0; BLOCK];
+        for (t, p) in t.iter_mut().zip(cells) {
+            *t = corr(*p, q, beta_m);
         }
-        i += 1;
+        t
+    }
+}
+
+multiversion! {
+    /// `r'(points, q)`, O(k), vectorised.
+    fn corr_vec(points: &[Point], q: Point, beta_m: f64) -> Vec<f64> {
+        points.iter().map(|p| corr(*p, q, beta_m)).collect()
     }
 }
 
 /// The belief grid and its cached per-cell quantities (k rows of w).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 struct Belief {
     points: Vec<Point>,
     h: Vec<[f64; 2]>,
-    /// w(q) = L^-1 r'(q), k x M row-major.
+    /// w(q) = L^-1 r'(q) in blocks of [`BLOCK`] cells: row i of block b at `(b cap + i) BLOCK`;
+    /// cells past M in the last block are 0.
     w: Vec<f64>,
+    /// Rows each block has room for (>= `rows`).
+    cap: usize,
+    /// Rows stored (k).
+    rows: usize,
     /// Per cell [|w|^2, a = w^T y~, B0, B1] with B = H~^T w.
     acc: Vec<[f64; 4]>,
+}
+
+/// The logical state (points, rows of w, accumulators), whatever the capacity.
+impl PartialEq for Belief {
+    fn eq(&self, other: &Self) -> bool {
+        self.points == other.points
+            && self.h == other.h
+            && self.acc == other.acc
+            && self.rows == other.rows
+            && (0..self.blocks()).all(|b| self.block(b)[..self.rows * BLOCK] == other.block(b)[..other.rows * BLOCK])
+    }
 }
 
 impl Belief {
@@ -351,17 +453,47 @@ impl Belief {
             })
             .collect::<Result<Vec<_>>>()?;
         let m = points.len();
-        Ok(Self { points, h, w: Vec::new(), acc: vec![[0.0; 4]; m] })
+        Ok(Self { points, h, w: Vec::new(), cap: 0, rows: 0, acc: vec![[0.0; 4]; m] })
+    }
+
+    /// The same grid with no rows.
+    fn emptied(&self) -> Self {
+        let m = self.points.len();
+        Self { points: self.points.clone(), h: self.h.clone(), w: Vec::new(), cap: 0, rows: 0, acc: vec![[0.0; 4]; m] }
     }
 
     fn m(&self) -> usize {
         self.points.len()
     }
 
-    /// Finishes one cell chunk of a new row: `tmp = (r'(cells, q) - sum l_i w_i) / d` given
-    /// `tmp` = r'(cells, q) after elimination; accumulates |w|^2, a, B.
+    fn blocks(&self) -> usize {
+        self.m().div_ceil(BLOCK)
+    }
+
+    /// Block `b`'s storage (`cap` rows of [`BLOCK`] cells).
+    fn block(&self, b: usize) -> &[f64] {
+        &self.w[b * self.cap * BLOCK..(b + 1) * self.cap * BLOCK]
+    }
+
+    /// Re-lays out w with room for `cap >= rows` rows per block.
+    fn set_capacity(&mut self, cap: usize) {
+        let cap = cap.max(self.rows);
+        if cap == self.cap {
+            return;
+        }
+        let used = self.rows * BLOCK;
+        let mut w = vec![0.0; self.blocks() * cap * BLOCK];
+        for (b, dst) in w.chunks_exact_mut(cap * BLOCK).enumerate() {
+            dst[..used].copy_from_slice(&self.block(b)[..used]);
+        }
+        self.w = w;
+        self.cap = cap;
+    }
+
+    /// Finishes one block of a new row: `tmp = (r'(cells, q) - sum l_i w_i) / d` given `tmp`
+    /// after elimination; accumulates |w|^2, a, B of the block's cells.
     #[inline]
-    fn finish_chunk(tmp: &mut [f64], acc: &mut [[f64; 4]], d: f64, row: &NewRow) {
+    fn finish_block(tmp: &mut [f64; BLOCK], acc: &mut [[f64; 4]], d: f64, row: &NewRow) {
         for (t, a) in tmp.iter_mut().zip(acc) {
             *t /= d;
             let v = *t;
@@ -373,65 +505,54 @@ impl Belief {
     }
 
     /// Appends the row of the newest measurement (the last row of `model`), O(kM): the one
-    /// k x M pass per step (`w_{k+1}(q) = (r'(q, q_{k+1}) - l^T w(q)) / d`).
+    /// k x M pass per step (`w_{k+1}(q) = (r'(q, q_{k+1}) - l^T w(q)) / d`), streaming each
+    /// block's rows once. Capacity doubles when full (amortised O(kM)).
     fn push_row(&mut self, model: &Model, row: &NewRow) {
-        let m = self.m();
         let k = model.k() - 1;
+        debug_assert_eq!(self.rows, k, "belief rows out of step with the model");
+        if k == self.cap {
+            self.set_capacity((2 * self.cap).max(16));
+        }
         let lrow = model.chol.row(k);
         let (l, d) = (&lrow[..k], lrow[k]);
-        let q = model.points[k];
-        let beta = model.beta_m;
-        let mut new = vec![0.0; m];
-        let (w, pts) = (&self.w, &self.points);
-        let work = |(ci, (tmp, acc)): (usize, (&mut [f64], &mut [[f64; 4]]))| {
-            let c0 = ci * ADD_CHUNK;
-            for (t, p) in tmp.iter_mut().zip(&pts[c0..]) {
-                *t = corr(*p, q, beta);
-            }
-            eliminate(tmp, l, |i| &w[i * m + c0..]);
-            Self::finish_chunk(tmp, acc, d, row);
-        };
-        new.chunks_mut(ADD_CHUNK).zip(self.acc.chunks_mut(ADD_CHUNK)).enumerate().for_each(work);
-        self.w.extend_from_slice(&new);
+        let (q, beta) = (model.points[k], model.beta_m);
+        let cap = self.cap;
+        let cells = self.points.chunks(BLOCK);
+        for ((blk, acc), cells) in self.w.chunks_exact_mut(cap * BLOCK).zip(self.acc.chunks_mut(BLOCK)).zip(cells) {
+            let (old, new) = blk.split_at_mut(k * BLOCK);
+            let mut tmp = corr_block(cells, q, beta);
+            eliminate_block(&mut tmp, l, old);
+            Self::finish_block(&mut tmp, acc, d, row);
+            new[..BLOCK].copy_from_slice(&tmp);
+        }
+        self.rows += 1;
     }
 
-    /// Recomputes every row from `model`, O(k^2 M), in cache-sized cell blocks (parallel).
+    /// Recomputes every row from `model`, O(k^2 M), block by block (parallel over blocks; each
+    /// block's k rows stay in cache). The same arithmetic as k calls of [`Belief::push_row`].
     fn rebuild(&mut self, model: &Model) {
-        let (m, k) = (self.m(), model.k());
-        let pts = &self.points;
-        let blocks: Vec<(Vec<f64>, Vec<[f64; 4]>)> = (0..m.div_ceil(REBUILD_CHUNK))
-            .into_par_iter()
-            .map(|b| {
-                let c0 = b * REBUILD_CHUNK;
-                let n = REBUILD_CHUNK.min(m - c0);
-                let mut local = vec![0.0; k * n];
-                let mut acc = vec![[0.0; 4]; n];
+        let k = model.k();
+        let cap = k.max(1);
+        let mut w = vec![0.0; self.blocks() * cap * BLOCK];
+        let mut acc = vec![[0.0; 4]; self.m()];
+        let cells: Vec<&[Point]> = self.points.chunks(BLOCK).collect();
+        w.par_chunks_exact_mut(cap * BLOCK).zip(acc.par_chunks_mut(BLOCK)).zip(cells).for_each(
+            |((blk, acc), cells)| {
                 for i in 0..k {
                     let lrow = model.chol.row(i);
-                    let q = model.points[i];
-                    let (done, rest) = local.split_at_mut(i * n);
-                    let tmp = &mut rest[..n];
-                    for (t, p) in tmp.iter_mut().zip(&pts[c0..c0 + n]) {
-                        *t = corr(*p, q, model.beta_m);
-                    }
-                    let done: &[f64] = done;
-                    eliminate(tmp, &lrow[..i], move |j| &done[j * n..]);
+                    let (old, new) = blk.split_at_mut(i * BLOCK);
+                    let mut tmp = corr_block(cells, model.points[i], model.beta_m);
+                    eliminate_block(&mut tmp, &lrow[..i], old);
                     let row = NewRow { y_w: model.y_w[i], h_w: model.h_w[i] };
-                    Self::finish_chunk(tmp, &mut acc, lrow[i], &row);
+                    Self::finish_block(&mut tmp, acc, lrow[i], &row);
+                    new[..BLOCK].copy_from_slice(&tmp);
                 }
-                (local, acc)
-            })
-            .collect();
-        self.w = vec![0.0; k * m];
-        self.acc.clear();
-        for (b, (local, acc)) in blocks.into_iter().enumerate() {
-            let c0 = b * REBUILD_CHUNK;
-            let n = acc.len();
-            for i in 0..k {
-                self.w[i * m + c0..i * m + c0 + n].copy_from_slice(&local[i * n..(i + 1) * n]);
-            }
-            self.acc.extend_from_slice(&acc);
-        }
+            },
+        );
+        self.w = w;
+        self.acc = acc;
+        self.cap = cap;
+        self.rows = k;
     }
 }
 
@@ -507,7 +628,7 @@ impl ChannelPredictor {
         };
         // A fresh grid state (not a clone: the old rows would only be overwritten).
         let belief = self.belief.as_ref().map(|b| {
-            let mut fresh = Belief { points: b.points.clone(), h: b.h.clone(), w: Vec::new(), acc: Vec::new() };
+            let mut fresh = b.emptied();
             fresh.rebuild(&model);
             fresh
         });
@@ -595,19 +716,58 @@ impl ChannelPredictor {
                 e => e,
             });
         }
+        let h = self.checked_measurement(q, y_db)?;
+        let model = self.model.as_mut().expect("checked above");
+        let row = model.push("x", q, y_db, h, self.config.theta)?;
+        self.finish_add(&row);
+        Ok(())
+    }
+
+    /// [`predict`](Self::predict) at `q`, then [`add`](Self::add) of `measurement` = (x, y_i)
+    /// if given: the pattern of an environment step (predict the next position, then measure
+    /// there). Both triangular solves share one pass over the factor; the results are those of
+    /// the two calls, bit for bit. Returns the prediction made before the add.
+    pub fn predict_then_add(&mut self, q: Point, measurement: Option<(Point, f64)>) -> Result<(f64, f64)> {
+        let (Some((x, y_db)), Some(_)) = (measurement, &self.model) else {
+            let out = self.predict(q)?;
+            if let Some((x, y_db)) = measurement {
+                self.add(x, y_db)?;
+            }
+            return Ok(out);
+        };
         if !(q[0].is_finite() && q[1].is_finite()) {
-            return Err(CoreError::invalid("x", format!("must be finite, got {q:?}")));
+            return Err(CoreError::invalid("Q", format!("must be finite, row 0 is {q:?}")));
+        }
+        let hq = checked_regressor("Q", q, self.config.base_station)?;
+        let hx = self.checked_measurement(x, y_db)?;
+        let est = self.theta_estimated();
+        let model = self.model.as_mut().expect("matched above");
+        let mut wq = corr_vec(&model.points, q, model.beta_m);
+        let mut lx = corr_vec(&model.points, x, model.beta_m);
+        model.chol.solve_lower_two_in_place(&mut wq, &mut lx);
+        let c = model.acc_of(&wq);
+        let out = Self::mean_var(model, est, hq, c[0], c[1], [c[2], c[3]]);
+        let row = model.push_solved("x", x, y_db, hx, self.config.theta, lx)?;
+        self.finish_add(&row);
+        Ok(out)
+    }
+
+    /// The regressor h(x) of a new measurement (x [m], y_i [dB]) after checking both.
+    fn checked_measurement(&self, x: Point, y_db: f64) -> Result<[f64; 2]> {
+        if !(x[0].is_finite() && x[1].is_finite()) {
+            return Err(CoreError::invalid("x", format!("must be finite, got {x:?}")));
         }
         check_finite("y_i", y_db)?;
-        let h = checked_regressor("x", q, self.config.base_station)?;
-        let theta_given = self.config.theta;
-        let model = self.model.as_mut().expect("checked above");
-        let row = model.push("x", q, y_db, h, theta_given)?;
+        checked_regressor("x", x, self.config.base_station)
+    }
+
+    /// The O(1) estimates and the O(kM) belief row after a measurement was pushed.
+    fn finish_add(&mut self, row: &NewRow) {
+        let model = self.model.as_mut().expect("a row was just pushed");
         model.update_estimates(&self.config);
         if let Some(b) = &mut self.belief {
-            b.push_row(model, &row);
+            b.push_row(model, row);
         }
-        Ok(())
     }
 
     /// Reserves memory for `additional` more measurements (factor, whitened data and belief
@@ -622,7 +782,7 @@ impl ChannelPredictor {
             m.h_w.reserve(additional);
         }
         if let Some(b) = &mut self.belief {
-            b.w.reserve(additional * b.points.len());
+            b.set_capacity(b.rows + additional);
         }
     }
 
@@ -705,15 +865,27 @@ impl ChannelPredictor {
         Ok((m[0], v[0]))
     }
 
-    /// [`predict`](Self::predict) at many points, O(k^2) each: one blocked forward
-    /// substitution with the points as right-hand sides (the belief-grid kernel, so a point of
-    /// the belief grid gets bit-identical values), parallel over blocks; deterministic.
+    /// [`predict`](Self::predict) at many points, O(k^2) each (one forward substitution per
+    /// point, parallel over points for many; deterministic). A point of the belief grid gets
+    /// the map's values to rounding (the map is updated row by row, this solves at once).
     pub fn predict_many(&self, qs: &[Point]) -> Result<(Vec<f64>, Vec<f64>)> {
         let m = self.model()?;
-        let mut b = Belief::new("Q", qs.to_vec(), self.config.base_station)?;
-        b.rebuild(m);
         let est = self.theta_estimated();
-        Ok(b.h.iter().zip(&b.acc).map(|(h, c)| Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]])).unzip())
+        let one = |(i, q): (usize, &Point)| -> Result<(f64, f64)> {
+            if !(q[0].is_finite() && q[1].is_finite()) {
+                return Err(CoreError::invalid("Q", format!("must be finite, row {i} is {q:?}")));
+            }
+            let h = checked_regressor("Q", *q, self.config.base_station)?;
+            let c = m.point_acc(*q);
+            Ok(Self::mean_var(m, est, h, c[0], c[1], [c[2], c[3]]))
+        };
+        // Threads pay only for many points (e.g. a planner's candidates).
+        let out: Vec<(f64, f64)> = if qs.len() < 16 {
+            qs.iter().enumerate().map(one).collect::<Result<_>>()?
+        } else {
+            qs.par_iter().enumerate().map(one).collect::<Result<_>>()?
+        };
+        Ok(out.into_iter().unzip())
     }
 
     /// P(Y(q) >= T) = Q((T - mean) / std), the connection-probability factor of Eq. 19, with
@@ -751,17 +923,21 @@ impl ChannelPredictor {
         self.belief.as_ref().map_or(&[], |b| &b.points)
     }
 
+    /// `(mean [dB], variance [dB^2])` of every belief cell in order, from the cached
+    /// quantities: O(M), no allocation. Empty before a fit or without a grid.
+    pub fn belief_cells(&self) -> impl ExactSizeIterator<Item = (f64, f64)> + '_ {
+        let (m, b) = match self.belief() {
+            Ok((m, b)) => (Some(m), &b.h[..]),
+            Err(_) => (None, &[][..]),
+        };
+        let acc = self.belief.as_ref().map_or(&[][..], |b| &b.acc[..]);
+        let est = self.theta_estimated();
+        b.iter().zip(acc).map(move |(h, c)| Self::mean_var(m.expect("non-empty"), est, *h, c[0], c[1], [c[2], c[3]]))
+    }
+
     /// Maps over the belief grid from the cached quantities, O(M).
     fn maps(&self, want_mean: bool) -> Vec<f64> {
-        let Ok((m, b)) = self.belief() else { return Vec::new() };
-        let est = self.theta_estimated();
-        b.h.iter()
-            .zip(&b.acc)
-            .map(|(h, c)| {
-                let (mean, var) = Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]]);
-                if want_mean { mean } else { var }
-            })
-            .collect()
+        self.belief_cells().map(|(mean, var)| if want_mean { mean } else { var }).collect()
     }
 
     /// Predicted mean [dB] (Eq. 7) on the belief grid, O(M); empty before a fit or without a grid.
@@ -864,9 +1040,12 @@ impl ChannelPredictor {
         // Posterior covariance in units of alpha.
         let ccc = 1.0 - wc_sq + zc[0] * zc[0] + zc[1] * zc[1];
         let den = ccc.max(0.0) + m.tau;
-        let mm = b.m();
-        let mut cross: Vec<f64> = b.points.iter().map(|p| corr(*p, c, m.beta_m)).collect();
-        eliminate(&mut cross, &wc, |i| &b.w[i * mm..]);
+        let mut cross = Vec::with_capacity(b.m());
+        for (i, cells) in b.points.chunks(BLOCK).enumerate() {
+            let mut tmp = corr_block(cells, c, m.beta_m);
+            eliminate_block(&mut tmp, &wc, &b.block(i)[..b.rows * BLOCK]);
+            cross.extend_from_slice(&tmp[..cells.len()]);
+        }
         let (mut s, mut n) = (0.0, 0usize);
         for (i, ((x, h), acc)) in cross.iter().zip(&b.h).zip(&b.acc).enumerate() {
             if weights.is_some_and(|w| !w[i]) {
@@ -897,6 +1076,15 @@ pub fn probability_above(mean: f64, var: f64, threshold_db: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// [`probability_above`] to float32 resolution ([`gaussian_q_f32`]), for float32 maps.
+#[inline(always)]
+pub fn probability_above_f32(mean: f64, var: f64, threshold_db: f64) -> f32 {
+    let sd = var.sqrt();
+    let q = gaussian_q_f32((threshold_db - mean) / sd);
+    let step = if mean >= threshold_db { 1.0 } else { 0.0 };
+    if sd > 0.0 { q } else { step }
 }
 
 #[cfg(test)]

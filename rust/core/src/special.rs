@@ -8,9 +8,61 @@
 //! | [`exp_int_e1`] | E1(x) = int_x^inf e^{-t} / t dt | Rician E{ln Upsilon_mp} |
 //! | [`ein`] | Ein(x) = int_0^x (1 - e^{-t}) / t dt = E1(x) + gamma + ln x | same, small K |
 //! | [`bessel_i0e`] | e^{-x} I0(x) | Rician pdf without overflow |
+//! | [`exp`] | e^x | every correlation e^{-d/beta} (Eq. 2), vectorised |
 //!
 //! All are for real arguments in the stated domain (NaN outside it), accurate to a few ulp
 //! relative (about 1e-15), and checked against reference values from scipy/mpmath in the tests.
+
+/// e^x to ~1 ulp (relative error < 4e-16), as straight-line IEEE arithmetic that the
+/// compiler vectorises (a libm call does not): `x = k ln 2 + r` with |r| <= ln 2 / 2, a
+/// degree-13 Taylor polynomial for e^r (truncation < 5e-18), and 2^k from the exponent bits.
+/// Results below the normal range flush to 0 (x < -708.39); x > 709.78 gives inf; NaN stays
+/// NaN. The same function on every CPU and in every kernel, so results do not depend on the
+/// platform's libm.
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const MIN: f64 = -708.39;
+    const MAX: f64 = 709.78;
+    // 1.5 * 2^52: adding it rounds to an integer (round half to even).
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    // 1 / n! for n = 13 down to 2.
+    const INV_FACT: [f64; 12] = [
+        1.0 / 6_227_020_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+    ];
+    let u = x.clamp(MIN, MAX);
+    let k = (u * std::f64::consts::LOG2_E + SHIFT) - SHIFT;
+    let r = (u - k * LN2_HI) - k * LN2_LO;
+    let mut p = INV_FACT[0];
+    for c in &INV_FACT[1..] {
+        p = p * r + c;
+    }
+    let er = (p * r + 1.0) * r + 1.0;
+    // k in [-1022, 1024]: 2^k as two factors so that k = 1024 does not overflow the bits.
+    let k1 = (k * 0.5).floor();
+    let s1 = f64::from_bits(((k1 + 1023.0) as u64) << 52);
+    let s2 = f64::from_bits(((k - k1 + 1023.0) as u64) << 52);
+    let y = er * s1 * s2;
+    if x < MIN {
+        0.0
+    } else if x > MAX {
+        f64::INFINITY
+    } else {
+        y
+    }
+}
 
 /// The Euler-Mascheroni constant gamma.
 pub const EULER_GAMMA: f64 = 0.577_215_664_901_532_9;
@@ -176,6 +228,26 @@ pub fn bessel_i0e(x: f64) -> f64 {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    #[test]
+    fn exp_matches_libm_to_two_ulp_over_the_normal_range() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_001 {
+            let x = -708.0 + 1417.0 * f64::from(i) / 200_000.0;
+            let (got, want) = (exp(x), x.exp());
+            worst = worst.max((got - want).abs() / want);
+        }
+        for i in 0..100_001 {
+            let x = -1.0 + 2.0 * f64::from(i) / 100_000.0; // correlations live here
+            worst = worst.max((exp(x) - x.exp()).abs() / x.exp());
+        }
+        assert!(worst < 4.5e-16, "worst relative error {worst:e}");
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-800.0), 0.0);
+        assert_eq!(exp(800.0), f64::INFINITY);
+        assert!(exp(f64::NAN).is_nan());
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
+    }
 
     // Reference values: mpmath 1.3 at 30 digits (scipy.special agrees to ~1e-15).
     #[test]

@@ -176,6 +176,74 @@ fn incremental_adds_equal_a_batch_fit_exactly() {
 }
 
 #[test]
+fn predict_then_add_equals_predict_and_add_bit_for_bit() {
+    for cfg in all_configs() {
+        let (pts, y) = data(21, 30);
+        let mut fused = ChannelPredictor::new(cfg).unwrap();
+        fused.set_belief_grid(grid(6)).unwrap();
+        fused.fit(&pts[..6], &y[..6]).unwrap();
+        let mut apart = fused.clone();
+        for i in 6..30 {
+            let q = [pts[i][1], pts[i][0]];
+            let measurement = (i % 3 != 0).then_some((pts[i], y[i]));
+            let got = fused.predict_then_add(q, measurement).unwrap();
+            let want = apart.predict(q).unwrap();
+            if let Some((x, yi)) = measurement {
+                apart.add(x, yi).unwrap();
+            }
+            assert_eq!((got.0.to_bits(), got.1.to_bits()), (want.0.to_bits(), want.1.to_bits()));
+            assert_eq!(fused, apart);
+        }
+        if cfg.noise_var_db2 == 0.0 {
+            // A duplicate is rejected without a change, as by add.
+            let before = fused.clone();
+            assert!(fused.predict_then_add([1.0, 1.0], Some((pts[10], 0.0))).is_err());
+            assert_eq!(fused, before);
+        }
+    }
+}
+
+#[test]
+fn every_simd_variant_gives_the_same_bits() {
+    let cfg = config(None, None, 7.0, 0.0);
+    let (pts, y) = data(22, 60);
+    let run = || {
+        let mut p = ChannelPredictor::new(cfg).unwrap();
+        p.set_belief_grid(grid(9)).unwrap();
+        p.fit(&pts[..20], &y[..20]).unwrap();
+        for i in 20..60 {
+            p.add(pts[i], y[i]).unwrap();
+        }
+        let after = p.averaged_variance_after([3.3, 4.4], None).unwrap();
+        (p.belief_maps().unwrap(), p.predict_many(&grid(5)).unwrap(), after)
+    };
+    let wide = run();
+    crate::simd::force_baseline(true);
+    let base = run();
+    crate::simd::force_baseline(false);
+    assert_eq!(wide, base);
+}
+
+#[test]
+fn float32_connection_probability_is_within_float32_resolution() {
+    let mut worst: f64 = 0.0;
+    for i in 0..=240_000 {
+        let x = -12.0 + 24.0 * f64::from(i) / 240_000.0;
+        let exact = gaussian_q(x);
+        worst = worst.max((f64::from(gaussian_q_f32(x)) - exact).abs() / exact);
+    }
+    assert!(worst < 2e-7, "worst relative error {worst:e}");
+    assert_eq!(gaussian_q_f32(0.0), 0.5);
+    let (mean, var) = (vec![-60.0, -55.0, -50.0, -55.0, -40.0], vec![4.0, 0.0, 2.5, 1e-300, 0.0]);
+    let mut out = vec![0.0; 5];
+    probability_above_f32_into(&mean, &var, -55.0, &mut out);
+    for i in 0..5 {
+        assert!((f64::from(out[i]) - probability_above(mean[i], var[i], -55.0)).abs() < 1e-7);
+    }
+    assert_eq!(out[1], 1.0); // sd = 0 and mean >= T: the step function
+}
+
+#[test]
 fn nugget_alpha_is_held_between_refits_and_refit_restores_the_batch_fit() {
     for theta in [None, Some([-12.0, 2.8])] {
         let cfg = config(theta, None, 7.0, 0.5);

@@ -44,7 +44,7 @@ use crate::channel::{ChannelMap, ChannelSimulator, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, Workspace, dist};
 use crate::planning::{self, Objective, PlanContext, PlannerConfig};
-use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above};
+use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above, probability_above_f32_into};
 use crate::rng::{Stream, stream};
 use crate::tracking::{Mat2, PacketDropKalman, SensingModel, TargetModel, sample_observation};
 
@@ -356,6 +356,8 @@ impl Sim {
         })?;
         predictor.set_belief_grid(self.belief_points.clone())?;
         predictor.fit(&points, &values)?;
+        // Room for one measurement per step: no re-layout of the belief rows mid-episode.
+        predictor.reserve(s.max_episode_steps);
         let mut measured_truth = vec![false; self.truth_ws.n_cells()];
         let mut measured_belief = vec![false; self.belief_ws.n_cells()];
         for (&c, p) in prior.iter().zip(&points) {
@@ -470,22 +472,23 @@ impl Sim {
             && self.truth_ws.is_free(cand)
             && dist(cand, s.base_station) >= MIN_BS_DISTANCE_M;
         let q_next = if moved { cand } else { q };
-        // The decision's objectives from the belief before measuring q'.
-        let (mean, var) = ep.predictor.predict(q_next)?;
         let alpha_hat = ep.predictor.alpha_db2();
-        let p_connect = probability_above(mean, var, s.threshold_db);
         let (x_pred, _) = ep.kf.predict();
         let tr_max = planning::max_info_trace(&self.sensing);
-        let expected_innovation = p_connect * self.sensing.info_trace(q_next, x_pred);
         let gamma = s.gamma_schedule()?.gamma(ep.t);
         let (avg_before, mse_before) = (ep.avg_var_db2, ep.mse_db2);
 
+        // The decision's objectives from the belief before measuring q', then the measurement
+        // of the true channel at q' (its truth cell; a cell already measured is not re-added).
         let cell = self.truth_cell(q_next);
+        let c = self.truth_ws.cell_center(cell);
         let ep = self.ep.as_mut().expect("checked above");
         let y = ep.truth.snr_db()[cell];
-        if !ep.measured_truth[cell] {
-            let c = self.truth_ws.cell_center(cell);
-            ep.predictor.add(c, y)?;
+        let new_cell = !ep.measured_truth[cell];
+        let (mean, var) = ep.predictor.predict_then_add(q_next, new_cell.then_some((c, y)))?;
+        let p_connect = probability_above(mean, var, s.threshold_db);
+        let expected_innovation = p_connect * self.sensing.info_trace(q_next, x_pred);
+        if new_cell {
             ep.measured_truth[cell] = true;
             if let Some(b) = self.belief_ws.cell_of(c) {
                 ep.measured_belief[b] = true;
@@ -545,17 +548,15 @@ impl Sim {
     fn observe_with_stats(&self) -> Result<(Observation, MapStats)> {
         let ep = self.episode()?;
         let s = &self.scenario;
-        let mean = ep.predictor.belief_mean();
-        let var = ep.predictor.belief_var();
         let m = self.belief_points.len();
         let mut maps = vec![0f32; N_MAPS * m];
         let inv_sd = 1.0 / s.channel.alpha_db2.sqrt();
         let (mut sum_var, mut sum_err2) = (0.0, 0.0);
-        for i in 0..m {
-            let (mu, v) = (mean[i], var[i]);
+        let (mean, var): (Vec<f64>, Vec<f64>) = ep.predictor.belief_cells().unzip();
+        probability_above_f32_into(&mean, &var, s.threshold_db, &mut maps[2 * m..3 * m]);
+        for (i, (&mu, &v)) in mean.iter().zip(&var).enumerate() {
             maps[i] = clip((mu - s.threshold_db) / SNR_SCALE_DB, -SNR_CLIP, SNR_CLIP);
             maps[m + i] = clip(v.sqrt() * inv_sd, 0.0, STD_CLIP);
-            maps[2 * m + i] = clip(probability_above(mu, v, s.threshold_db), 0.0, 1.0);
             maps[3 * m + i] = f32::from(u8::from(self.free_belief[i]));
             maps[4 * m + i] = f32::from(u8::from(ep.measured_belief[i]));
             if self.free_belief[i] {

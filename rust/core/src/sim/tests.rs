@@ -50,6 +50,16 @@ fn same_seed_same_rollout_other_seed_other_truth() {
 }
 
 #[test]
+fn rollouts_do_not_depend_on_the_simd_variant() {
+    let mut sim = Sim::new(small("comm_aware", &[])).unwrap();
+    let wide = rollout(&mut sim, 5, 6);
+    crate::simd::force_baseline(true);
+    let base = rollout(&mut sim, 5, 6);
+    crate::simd::force_baseline(false);
+    assert_eq!(wide, base);
+}
+
+#[test]
 fn observations_stay_in_their_bounds() {
     for extra in [vec![], vec![("action_type", Value::Str("discrete".into()))]] {
         let mut sim = Sim::new(small("comm_aware", &extra)).unwrap();
