@@ -341,6 +341,7 @@ impl Model {
     }
 
     /// The theta term's vector z = T_HH^-T g with g^T (H~^T H~)^-1 g = |z|^2.
+    #[inline(always)]
     fn theta_z(&self, g: [f64; 2]) -> [f64; 2] {
         let t = &self.tri;
         let z0 = g[0] / t[0][0];
@@ -846,7 +847,7 @@ impl ChannelPredictor {
     }
 
     /// (mean, variance) from whitened quantities: `a = w^T y~`, `b = H~^T w`, `w_sq = |w|^2`.
-    #[inline]
+    #[inline(always)]
     fn mean_var(m: &Model, estimated: bool, h: [f64; 2], w_sq: f64, a: f64, b: [f64; 2]) -> (f64, f64) {
         let t = m.theta;
         let mean = h[0] * t[0] + h[1] * t[1] + a - (b[0] * t[0] + b[1] * t[1]);
@@ -923,21 +924,22 @@ impl ChannelPredictor {
         self.belief.as_ref().map_or(&[], |b| &b.points)
     }
 
-    /// `(mean [dB], variance [dB^2])` of every belief cell in order, from the cached
-    /// quantities: O(M), no allocation. Empty before a fit or without a grid.
-    pub fn belief_cells(&self) -> impl ExactSizeIterator<Item = (f64, f64)> + '_ {
-        let (m, b) = match self.belief() {
-            Ok((m, b)) => (Some(m), &b.h[..]),
-            Err(_) => (None, &[][..]),
-        };
-        let acc = self.belief.as_ref().map_or(&[][..], |b| &b.acc[..]);
-        let est = self.theta_estimated();
-        b.iter().zip(acc).map(move |(h, c)| Self::mean_var(m.expect("non-empty"), est, *h, c[0], c[1], [c[2], c[3]]))
+    /// Mean [dB] (Eq. 7) and variance [dB^2] (Eq. 10/11) maps on the belief grid from the
+    /// cached quantities, O(M), vectorised; both empty before a fit or without a grid.
+    pub fn belief_maps_into(&self, mean: &mut Vec<f64>, var: &mut Vec<f64>) {
+        mean.clear();
+        var.clear();
+        let Ok((m, b)) = self.belief() else { return };
+        mean.resize(b.m(), 0.0);
+        var.resize(b.m(), 0.0);
+        fill_maps(m, self.theta_estimated(), &b.h, &b.acc, mean, var);
     }
 
     /// Maps over the belief grid from the cached quantities, O(M).
     fn maps(&self, want_mean: bool) -> Vec<f64> {
-        self.belief_cells().map(|(mean, var)| if want_mean { mean } else { var }).collect()
+        let (mut mean, mut var) = (Vec::new(), Vec::new());
+        self.belief_maps_into(&mut mean, &mut var);
+        if want_mean { mean } else { var }
     }
 
     /// Predicted mean [dB] (Eq. 7) on the belief grid, O(M); empty before a fit or without a grid.
@@ -1062,6 +1064,15 @@ impl ChannelPredictor {
             n += 1;
         }
         Ok(s / n as f64)
+    }
+}
+
+multiversion! {
+    /// `ChannelPredictor::mean_var` of every cell (h, acc) into `mean`, `var`.
+    fn fill_maps(m: &Model, estimated: bool, h: &[[f64; 2]], acc: &[[f64; 4]], mean: &mut [f64], var: &mut [f64]) {
+        for (((h, c), mu), v) in h.iter().zip(acc).zip(mean.iter_mut()).zip(var.iter_mut()) {
+            (*mu, *v) = ChannelPredictor::mean_var(m, estimated, *h, c[0], c[1], [c[2], c[3]]);
+        }
     }
 }
 

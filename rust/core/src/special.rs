@@ -43,17 +43,21 @@ pub fn exp(x: f64) -> f64 {
         0.5,
     ];
     let u = x.clamp(MIN, MAX);
-    let k = (u * std::f64::consts::LOG2_E + SHIFT) - SHIFT;
+    let shifted = u * std::f64::consts::LOG2_E + SHIFT;
+    let k = shifted - SHIFT;
     let r = (u - k * LN2_HI) - k * LN2_LO;
     let mut p = INV_FACT[0];
     for c in &INV_FACT[1..] {
         p = p * r + c;
     }
     let er = (p * r + 1.0) * r + 1.0;
-    // k in [-1022, 1024]: 2^k as two factors so that k = 1024 does not overflow the bits.
-    let k1 = (k * 0.5).floor();
-    let s1 = f64::from_bits(((k1 + 1023.0) as u64) << 52);
-    let s2 = f64::from_bits(((k - k1 + 1023.0) as u64) << 52);
+    // k in [-1022, 1024] is the low mantissa bits of `shifted` (integer ops only: a float to
+    // int conversion would not vectorise without AVX-512DQ). 2^k as two factors so that
+    // k = 1024 does not overflow the exponent field.
+    let ki = shifted.to_bits().wrapping_sub(SHIFT.to_bits()) as i64;
+    let k1 = ki >> 1;
+    let s1 = f64::from_bits(((k1 + 1023) as u64) << 52);
+    let s2 = f64::from_bits(((ki - k1 + 1023) as u64) << 52);
     let y = er * s1 * s2;
     if x < MIN {
         0.0

@@ -46,6 +46,7 @@ use crate::geometry::{Point, Workspace, dist};
 use crate::planning::{self, Objective, PlanContext, PlannerConfig};
 use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above, probability_above_f32_into};
 use crate::rng::{Stream, stream};
+use crate::simd::multiversion;
 use crate::tracking::{Mat2, PacketDropKalman, SensingModel, TargetModel, sample_observation};
 
 /// Number of observation map channels: predicted SNR, std, connection probability, free
@@ -233,9 +234,19 @@ enum TruthSource {
     User(ChannelMap),
 }
 
-#[inline]
+#[inline(always)]
 fn clip(v: f64, lo: f32, hi: f32) -> f32 {
     (v as f32).clamp(lo, hi)
+}
+
+multiversion! {
+    /// The normalised predicted-SNR and standard-deviation maps (class docs), vectorised.
+    fn fill_snr_std_maps(mean: &[f64], var: &[f64], threshold_db: f64, inv_sd: f64, snr: &mut [f32], sd: &mut [f32]) {
+        for (((mu, v), o_snr), o_sd) in mean.iter().zip(var).zip(snr.iter_mut()).zip(sd.iter_mut()) {
+            *o_snr = clip((mu - threshold_db) / SNR_SCALE_DB, -SNR_CLIP, SNR_CLIP);
+            *o_sd = clip(v.sqrt() * inv_sd, 0.0, STD_CLIP);
+        }
+    }
 }
 
 impl Sim {
@@ -552,11 +563,13 @@ impl Sim {
         let mut maps = vec![0f32; N_MAPS * m];
         let inv_sd = 1.0 / s.channel.alpha_db2.sqrt();
         let (mut sum_var, mut sum_err2) = (0.0, 0.0);
-        let (mean, var): (Vec<f64>, Vec<f64>) = ep.predictor.belief_cells().unzip();
-        probability_above_f32_into(&mean, &var, s.threshold_db, &mut maps[2 * m..3 * m]);
+        let (mut mean, mut var) = (Vec::with_capacity(m), Vec::with_capacity(m));
+        ep.predictor.belief_maps_into(&mut mean, &mut var);
+        let (snr_std, rest) = maps.split_at_mut(2 * m);
+        let (snr_map, std_map) = snr_std.split_at_mut(m);
+        fill_snr_std_maps(&mean, &var, s.threshold_db, inv_sd, snr_map, std_map);
+        probability_above_f32_into(&mean, &var, s.threshold_db, &mut rest[..m]);
         for (i, (&mu, &v)) in mean.iter().zip(&var).enumerate() {
-            maps[i] = clip((mu - s.threshold_db) / SNR_SCALE_DB, -SNR_CLIP, SNR_CLIP);
-            maps[m + i] = clip(v.sqrt() * inv_sd, 0.0, STD_CLIP);
             maps[3 * m + i] = f32::from(u8::from(self.free_belief[i]));
             maps[4 * m + i] = f32::from(u8::from(ep.measured_belief[i]));
             if self.free_belief[i] {
