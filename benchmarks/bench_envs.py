@@ -1,15 +1,17 @@
-"""Environment throughput: env steps per second, the native vector env over threads, and numpy.
+"""Environment throughput: env steps per second, the memory floor, the native vector env, and numpy.
 
-Three measurements, all on the paper's 50 m x 50 m workspace (100 x 100 truth cells) with 32 x 32
-belief maps, 1 % (100) cells known at reset and 400 steps, so k grows from 100 to ~500:
+All on the paper's 50 m x 50 m workspace (100 x 100 truth cells) with 32 x 32 belief maps and 1 % (100)
+cells known at reset; the robot sweeps the workspace in rows at full speed, so every step lands in a new
+truth cell and k = 100 + t:
 
-1. Steps per second of each registered id through ``gymnasium.make`` (wrappers included) and of
-   the bare ``commaware._core.Sim``, reset included (amortised over the episode). The robot
-   sweeps the workspace in rows at full speed, so every step lands in a new truth cell and k
-   really reaches ~500. Measured in a child process with ``RAYON_NUM_THREADS=1``: per core.
-2. The native vector env (``make_vec(..., vectorization_mode="vector_entry_point")``) over 1..n
+1. Steps per second of each registered id through ``gymnasium.make`` (wrappers included): the registered
+   default episode (200 steps) with its reset, and the median step at k = 100, 200, ..., 480; plus the
+   bare ``commaware._core.Sim``. Measured in a child process with ``RAYON_NUM_THREADS=1``: per core.
+2. The memory floor: ``ChannelPredictor.add`` against one single-threaded BLAS dgemv over a k x M
+   float64 matrix, the one pass over the belief state that any exact update must make.
+3. The native vector env (``make_vec(..., vectorization_mode="vector_entry_point")``) over 1..n
    threads of its pool, same episodes.
-3. The same episode (same truth, prior, path) in a straightforward numpy implementation that
+4. The same episode (same truth, prior, path) in a straightforward numpy implementation that
    re-solves the kriging system (Eq. 4, 7, 10) for the belief maps at every step, with the
    Rust/numpy ratio; it also checks that both give the same maps.
 """
@@ -42,6 +44,10 @@ def sweep_actions(n: int, x=(0.0, 50.0), u_max: float = 1.0, start=(0.25, 0.25))
     return np.asarray(out, dtype=np.float32)
 
 
+K_WINDOWS = (0, 100, 200, 300, 380)  # steps at which 20-step windows start: k ~ 100 + step
+WINDOW = 20
+
+
 def _single_env_rates(quick: bool) -> dict:
     """Runs in the child process (RAYON_NUM_THREADS=1)."""
     import commaware as ca
@@ -51,15 +57,32 @@ def _single_env_rates(quick: bool) -> dict:
     episodes = 1 if quick else 3
     out = {}
     for env_id in IDS:
-        env = gym.make(env_id, robot_start=(0.25, 0.25), max_episode_steps=STEPS)
-        best_env, k_end = np.inf, 0
+        # The registered default episode (200 steps, k from 100 to ~300), reset included.
+        env = gym.make(env_id, robot_start=(0.25, 0.25))
+        n_default = env.spec.max_episode_steps
+        best_default = np.inf
         for ep in range(episodes):
             t0 = time.perf_counter()
             env.reset(seed=ep)
-            for a in actions:
+            for a in actions[:n_default]:
+                env.step(a)
+            best_default = min(best_default, time.perf_counter() - t0)
+        # A 400-step episode: per-step times in windows at k ~ 100, 200, ..., 500 (reset excluded).
+        env = gym.make(env_id, robot_start=(0.25, 0.25), max_episode_steps=STEPS)
+        per_step = np.full((episodes, STEPS), np.inf)
+        best_long, k_end = np.inf, 0
+        for ep in range(episodes):
+            t_ep = time.perf_counter()
+            env.reset(seed=ep)
+            for t, a in enumerate(actions):
+                t0 = time.perf_counter()
                 _, _, _, _, info = env.step(a)
-            best_env = min(best_env, time.perf_counter() - t0)
+                per_step[ep, t] = time.perf_counter() - t0
+            best_long = min(best_long, time.perf_counter() - t_ep)
             k_end = info["n_measurements"]
+        by_k = [
+            [100 + w, 1.0 / min(np.median(per_step[ep, w : w + WINDOW]) for ep in range(episodes))] for w in K_WINDOWS
+        ]
         sim = ca.Sim(env.unwrapped.scenario)
         best_sim = np.inf
         for ep in range(episodes):
@@ -72,32 +95,54 @@ def _single_env_rates(quick: bool) -> dict:
         for ep in range(episodes):
             sim.reset(ep)
         reset_s = (time.perf_counter() - t0) / episodes
-        out[env_id] = {"env": STEPS / best_env, "sim": STEPS / best_sim, "reset_ms": 1e3 * reset_s, "k_end": k_end}
-    out["predictor_share_s"] = predictor_time(env)
+        out[env_id] = {
+            "default": n_default / best_default,
+            "n_default": n_default,
+            "by_k": by_k,
+            "env": STEPS / best_long,
+            "sim": STEPS / best_sim,
+            "reset_ms": 1e3 * reset_s,
+            "k_end": k_end,
+        }
+    out["floor"] = memory_floor(quick)
     out["numpy"] = numpy_episode(quick)
     return out
 
 
-def predictor_time(env) -> float:
-    """Seconds per step spent in ChannelPredictor.predict (one point) + add for the episode just run."""
+def memory_floor(quick: bool, m: int = 32 * 32) -> list[tuple[int, float, float, float]]:
+    """Per k: (k, one `ChannelPredictor.add` [s], one BLAS dgemv ``l @ W`` over the k x M float64 state [s],
+    the predictor's whole belief state [bytes]).
+
+    An exact update must read every w(q) once (ARCHITECTURE.md sec. 4), so the dgemv (one thread) is the
+    floor any exact O(kM) step pays on this machine; f32 storage would halve it but fails the 1e-8 tests.
+    """
     import commaware as ca
 
-    s = env.unwrapped.render_state()
-    sc = env.unwrapped.scenario.to_dict()
-    x = np.asarray(s["measurements"])
-    res = sc["resolution"]
-    y = s["truth_snr_db"][(x[:, 1] / res).astype(int), (x[:, 0] / res).astype(int)]
-    pred = ca.ChannelPredictor(
-        sc["base_station"], alpha=s["predictor_alpha"], beta=s["predictor_beta"], noise_var=s["predictor_noise_var"]
-    )
-    pred.set_belief_grid(ca.Workspace(x=sc["x"], y=sc["y"], resolution=(sc["x"][1] - sc["x"][0]) / 32))
-    n0 = round(sc["prior_fraction"] * s["truth_snr_db"].size)
-    pred.fit(x[:n0], y[:n0])
-    t0 = time.perf_counter()
-    for i in range(n0, len(x)):
-        pred.predict(x[i : i + 1])
-        pred.add(x[i], float(y[i]))
-    return (time.perf_counter() - t0) / STEPS
+    g = (np.arange(32) + 0.5) * 50 / 32
+    grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    rng = np.random.default_rng(0)
+    cells = rng.choice(100 * 100, 600, replace=False)
+    x = np.stack([(cells % 100) * 0.5 + 0.25, (cells // 100) * 0.5 + 0.25], axis=1)
+    y = -40.0 - 30.0 * np.log10(np.linalg.norm(x - 30.0, axis=1) + 1.0) + rng.normal(0, 2, len(x))
+    rows = []
+    reps = 5 if quick else 20
+    for k in (100, 200, 300, 400, 500):
+        pred = ca.ChannelPredictor((30.0, 30.0), alpha=2.0, beta=10.0)
+        pred.set_belief_grid(grid)
+        pred.fit(x[:k], y[:k])
+        t0 = time.perf_counter()
+        for i in range(k, k + reps):
+            pred.add(x[i], float(y[i]))
+        add_s = (time.perf_counter() - t0) / reps
+        w = rng.normal(size=(k, m))
+        l = rng.normal(size=k)
+        best = np.inf
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            l @ w
+            best = min(best, time.perf_counter() - t0)
+        rows.append((k, add_s, best, 8.0 * k * m))
+    return rows
 
 
 def single_env_rates(quick: bool) -> dict:
@@ -242,24 +287,40 @@ def numpy_episode(quick: bool, env_id: str = "commaware/TargetTracking-v0"):
 
 def run(quick: bool = False) -> str:
     single = single_env_rates(quick)
+    floor = single.pop("floor")
+    numpy_s, rust_s, diff, k = single.pop("numpy")
+    ks = [100 + w for w in K_WINDOWS]
     lines = [
         "## Environments (`bench_envs`)\n",
-        f"Paper workspace (100 x 100 truth cells), 32 x 32 belief maps, k from 100 to ~500 over {STEPS} steps "
-        "(a sweep path: every step measures a new cell), reset included (amortised). Single env: one thread "
-        "(`RAYON_NUM_THREADS=1`).\n",
-        "| id | env steps/s (gymnasium.make) | Sim steps/s (no wrappers) | reset [ms] | k at the end |",
-        "|---|---:|---:|---:|---:|",
+        "Paper workspace (100 x 100 truth cells), 32 x 32 belief maps, 1 % (100 cells) known at reset. The robot "
+        "sweeps the workspace at full speed, so every step measures a new cell and k = 100 + t. One thread "
+        "(`RAYON_NUM_THREADS=1`), through `gymnasium.make` (wrappers included). *Default episode*: the "
+        "registered 200 steps (k from 100 to 300), reset included. *At k*: median step over 20 steps "
+        f"starting at k (reset excluded), from a {STEPS}-step episode.\n",
+        "| id | default episode, steps/s | " + " | ".join(f"at k = {k}" for k in ks) + " | reset [ms] |",
+        "|---|---:|" + "---:|" * len(ks) + "---:|",
     ]
-    share = single.pop("predictor_share_s")
-    numpy_s, rust_s, diff, k = single.pop("numpy")
     for env_id, r in single.items():
-        lines.append(f"| `{env_id}` | {r['env']:,.0f} | {r['sim']:,.0f} | {r['reset_ms']:.1f} | {r['k_end']} |")
-    tt = single["commaware/TargetTracking-v0"]["sim"]
+        rate = dict(r["by_k"])
+        by_k = " | ".join(f"{rate[k]:,.0f}" for k in ks)
+        lines.append(f"| `{env_id}` | {r['default']:,.0f} | {by_k} | {r['reset_ms']:.1f} |")
+    tt = single["commaware/TargetTracking-v0"]
     lines += [
         "",
-        f"Of the {1e6 / tt:,.0f} us of a `TargetTracking-v0` step (bare `Sim`), {1e6 * share:,.0f} us "
-        f"({100 * share * tt:.0f} %) are `ChannelPredictor.predict` at q' + `ChannelPredictor.add` "
-        "(O(k^2 + kM), timed through the Python API on the same measurements).",
+        f"Whole {STEPS}-step episodes (k from 100 to {tt['k_end']}, reset included): `TargetTracking-v0` "
+        f"{tt['env']:,.0f} steps/s through `gymnasium.make`, {tt['sim']:,.0f} steps/s on the bare `Sim`.",
+        "",
+        "**The memory floor.** An exact step reads the whole belief state w (k x M float64, ARCHITECTURE.md "
+        "sec. 4) once. One BLAS dgemv `l @ W` over a matrix of that size (numpy, one thread) is what any exact "
+        "O(kM) update pays on this machine; `ChannelPredictor.add` (O(k^2 + kM), 32 x 32 grid) against it:\n",
+        "| k | state [MB] | dgemv over it [us] | `add` [us] | add / dgemv |",
+        "|---:|---:|---:|---:|---:|",
+    ]
+    lines += [f"| {k} | {b / 1e6:.1f} | {1e6 * g:,.0f} | {1e6 * a:,.0f} | {a / g:.2f} |" for k, a, g, b in floor]
+    lines += [
+        "",
+        "float32 storage of w would halve the bytes, but it moves the variance maps by up to 2e-6 relative at "
+        "k = 300 (measured), far outside the 1e-8 agreement with the brute-force solution that the tests require.",
     ]
     rows = vector_rates(quick)
     base = rows[0][2]

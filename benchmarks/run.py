@@ -74,12 +74,32 @@ def main() -> None:
         "ratios much less.\n",
         f"Machine: {machine()}. BLAS threads: {os.environ['OPENBLAS_NUM_THREADS']}.\n",
     ]
+    out = Path(args.out)
+    # --only replaces its own sections (matched by their '## ' heading) and keeps every other one.
+    kept = split_sections(out.read_text()) if args.only and out.exists() else []
     for name in names:
         mod = importlib.import_module(f"benchmarks.bench_{name}")
         print(f"== {name}", flush=True)
-        parts.append(mod.run(quick=args.quick))
-    Path(args.out).write_text("\n".join(parts))
-    print(f"wrote {args.out}")
+        new = mod.run(quick=args.quick).rstrip() + "\n"
+        heading = new.splitlines()[0]
+        at = [i for i, (h, _) in enumerate(kept) if h == heading]
+        if at:
+            kept[at[0]] = (heading, new)
+        else:
+            kept.append((heading, new))
+    out.write_text("\n".join(parts + [text for _, text in kept]))
+    print(f"wrote {out}")
+
+
+def split_sections(text: str) -> list[tuple[str, str]]:
+    """The '## ' sections of a BENCHMARKS.md as (heading line, text), in order (the preamble dropped)."""
+    found: list[tuple[str, list[str]]] = []
+    for line in text.splitlines():
+        if line.startswith("## "):
+            found.append((line, []))
+        if found:
+            found[-1][1].append(line)
+    return [(h, "\n".join(lines).rstrip() + "\n") for h, lines in found]
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ import pickle
 import commaware as ca
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 PAPER = {"eta": 0.05, "eps": 0.01, "rho": 5.0, "r_s": 5.0}
@@ -274,6 +274,9 @@ def _inv(a):
     n=st.integers(1, 80),
     p_drop=st.floats(0.0, 1.0),
 )
+# 23 drops with an unstable A (cond P = 6.5e10), then a reception: `I - K` by subtraction lost
+# 13 % of P here; I - K = Lambda (P + Lambda)^-1 keeps it to cond(P) eps.
+@example(seed=1077, n=25, p_drop=0.9375)
 def test_filter_random_cases_match_exact_arithmetic(seed, n, p_drop):
     """Any A (also unstable): float64 can only be accurate to cond(P) eps, so tolerances scale with it."""
     rng = np.random.default_rng(seed)

@@ -24,11 +24,16 @@
 //!
 //! **Incremental state** (beta fixed between refits). `L` is the Cholesky factor of
 //! `R' + tau I`; whitened data `y~ = L^-1 Y`, `H~ = L^-1 H`; for every belief-grid cell q,
-//! `w(q) = L^-1 r'(q)` (a k x M row-major matrix, one row per measurement) with `|w|^2`,
-//! `a = w^T y~` and `B = H~^T w`. Then
+//! `w(q) = L^-1 r'(q)` (k x M, one row per measurement, stored in blocks of 16 cells whose rows
+//! are contiguous) with `|w|^2`, `a = w^T y~` and `B = H~^T w`. Then
 //! `mean(q) = h^T theta + a - B^T theta` and
 //! `var(q) = alpha (1 - |w|^2) [+ alpha g^T (H~^T H~)^-1 g]`, `g = h - B`, cost O(M).
 //! Adding a measurement appends one row to `L` (O(k^2)) and to `w` (O(kM)).
+//!
+//! **Speed.** The O(kM) pass reads every stored w once, so a step costs at least the time to
+//! stream 8kM bytes (BENCHMARKS.md, "the memory floor"); the kernels run near it with AVX-512 or
+//! AVX2 chosen at run time, bit-identical on every CPU ([`crate::simd`]). w stays float64: float32
+//! storage moves the variance by ~2e-6 relative at k = 300, outside the 1e-8 of the tests.
 //! The GLS sums `H~^T H~`, `H~^T y~`, `|y~|^2` are kept as the 3 x 3 triangular factor of
 //! `[H~ y~]^T [H~ y~]`, updated by Givens rotations (O(1), numerically stable: no
 //! `|y~|^2 - ...` cancellation); theta (Eq. 4) and `alpha = |y~ - H~ theta|^2 / k` (Eq. 4)
@@ -533,7 +538,9 @@ impl Belief {
     /// block's k rows stay in cache). The same arithmetic as k calls of [`Belief::push_row`].
     fn rebuild(&mut self, model: &Model) {
         let k = model.k();
-        let cap = k.max(1);
+        // Room for k / 2 more rows: adds after a fit do not re-lay out at once (the unused tail
+        // of each block is zero pages the OS maps only when written).
+        let cap = k + (k / 2).max(16);
         let mut w = vec![0.0; self.blocks() * cap * BLOCK];
         let mut acc = vec![[0.0; 4]; self.m()];
         let cells: Vec<&[Point]> = self.points.chunks(BLOCK).collect();
@@ -782,7 +789,9 @@ impl ChannelPredictor {
             m.y_w.reserve(additional);
             m.h_w.reserve(additional);
         }
-        if let Some(b) = &mut self.belief {
+        if let Some(b) = &mut self.belief
+            && b.rows + additional > b.cap
+        {
             b.set_capacity(b.rows + additional);
         }
     }

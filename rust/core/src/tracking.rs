@@ -291,10 +291,14 @@ impl PacketDropKalman {
         let (x_pred, p_pred) = self.predict();
         let j_pred = self.predicted_information();
         let (x, p, j) = if received {
-            // K = P^- (P^- + Lambda)^-1; P^- + Lambda is a sum of SPD matrices, hence SPD.
-            let k = mat_mul(&p_pred, &inv_sym_unchecked(&add(&p_pred, &lam)));
+            // K = P^- S^-1 with S = P^- + Lambda (a sum of SPD matrices, hence SPD), and
+            // I - K = Lambda S^-1 computed as such: after a run of drops P^- can be 1e10 times
+            // Lambda, and `I - K` by subtraction would cancel to a few digits, which the Joseph
+            // form then multiplies by P^- twice (13 % error in P, found by the property test).
+            let s_inv = inv_sym_unchecked(&add(&p_pred, &lam));
+            let k = mat_mul(&p_pred, &s_inv);
             let innovation = [z[0] - x_pred[0], z[1] - x_pred[1]];
-            let i_k = sub(&IDENTITY, &k);
+            let i_k = mat_mul(&lam, &s_inv);
             (
                 add_v(x_pred, mat_vec(&k, innovation)),
                 sym(&add(&congruence(&i_k, &p_pred), &congruence(&k, &lam))),
@@ -367,6 +371,7 @@ fn add(a: &Mat2, b: &Mat2) -> Mat2 {
     [[a[0][0] + b[0][0], a[0][1] + b[0][1]], [a[1][0] + b[1][0], a[1][1] + b[1][1]]]
 }
 
+#[cfg(test)]
 fn sub(a: &Mat2, b: &Mat2) -> Mat2 {
     [[a[0][0] - b[0][0], a[0][1] - b[0][1]], [a[1][0] - b[1][0], a[1][1] - b[1][1]]]
 }

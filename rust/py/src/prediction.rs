@@ -88,6 +88,12 @@ impl PyChannelPredictor {
         core(py.detach(|| inner.add([q[0], q[1]], y_i)))
     }
 
+    /// Reserves memory for `n` more measurements, so that the next `n` adds do not re-lay out
+    /// the belief state (a fit leaves room for about k / 2 more).
+    fn reserve(&mut self, n: usize) {
+        self.inner.reserve(n);
+    }
+
     /// Re-estimates beta (if not given) and rebuilds the factorisation.
     fn refit(&mut self, py: Python<'_>) -> PyResult<()> {
         let inner = &mut self.inner;
