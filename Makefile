@@ -51,8 +51,7 @@ test-python: setup-train
 test: setup-train lint test-rust test-python
 
 bench: setup
-	cargo bench -p commaware-core
-	$(PY) -m benchmarks.run
+	$(PY) -m benchmarks.run  # the criterion benches included (bench_criterion.py)
 
 figures: setup
 	$(PY) -m paper.figures

@@ -26,7 +26,7 @@ def fmt(ns: float) -> str:
 def run(quick: bool = False) -> str:
     out_dir = ROOT / "target" / "criterion"
     shutil.rmtree(out_dir, ignore_errors=True)  # only this run's benches in the table
-    args = ["cargo", "bench", "-p", "commaware-core", "--benches", "--", "--noplot"]
+    args = ["cargo", "bench", "-p", "commaware-core", "--", "--noplot"]
     if quick:
         args += ["--warm-up-time", "0.2", "--measurement-time", "0.5"]
     # The batch bench sets its own thread counts; the others are single calls on the calling thread.

@@ -82,6 +82,21 @@ impl Cholesky {
         forward_substitute_two(&self.data, a, b);
     }
 
+    /// Solves `L x = b` in place for each of `bs`, four right-hand sides per pass over `L`;
+    /// each bit-identical to [`Cholesky::solve_lower_in_place`].
+    pub fn solve_lower_many_in_place(&self, bs: &mut [Vec<f64>]) {
+        assert!(bs.iter().all(|b| b.len() == self.n), "Cholesky::solve_lower_many_in_place: wrong length");
+        for chunk in bs.chunks_mut(4) {
+            match chunk {
+                [a, b, c, d] => forward_substitute_four(&self.data, a, b, c, d),
+                [a, b, c] => forward_substitute_four(&self.data, a, b, c, &mut vec![0.0; self.n]),
+                [a, b] => forward_substitute_two(&self.data, a, b),
+                [a] => forward_substitute(&self.data, a),
+                _ => unreachable!("chunks of 1 to 4"),
+            }
+        }
+    }
+
     /// Reserves memory for `additional` more rows (so that pushing them does not reallocate).
     pub fn reserve(&mut self, additional: usize) {
         let n = self.n + additional;
@@ -167,6 +182,13 @@ multiversion! {
 }
 
 multiversion! {
+    /// [`forward_substitute_n`] for four right-hand sides.
+    fn forward_substitute_four(data: &[f64], a: &mut [f64], b: &mut [f64], c: &mut [f64], d: &mut [f64]) {
+        forward_substitute_n(data, [a, b, c, d]);
+    }
+}
+
+multiversion! {
     /// [`forward_substitute_n`] for two right-hand sides.
     fn forward_substitute_two(data: &[f64], a: &mut [f64], b: &mut [f64]) {
         forward_substitute_n(data, [a, b]);
@@ -209,10 +231,17 @@ mod tests {
         let b2: Vec<f64> = (0..37).map(|i| f64::from(i) - 9.5).collect();
         let (mut x1, mut x2) = (b1.clone(), b2.clone());
         c.solve_lower_two_in_place(&mut x1, &mut x2);
-        let (mut y1, mut y2) = (b1, b2);
+        let (mut y1, mut y2) = (b1.clone(), b2.clone());
         c.solve_lower_in_place(&mut y1);
         c.solve_lower_in_place(&mut y2);
-        assert_eq!((x1, x2), (y1, y2));
+        assert_eq!((&x1, &x2), (&y1, &y2));
+        for n in 1..=9 {
+            let mut many: Vec<Vec<f64>> = (0..n).map(|i| if i % 2 == 0 { b1.clone() } else { b2.clone() }).collect();
+            c.solve_lower_many_in_place(&mut many);
+            for (i, x) in many.iter().enumerate() {
+                assert_eq!(x, if i % 2 == 0 { &y1 } else { &y2 });
+            }
+        }
     }
 
     #[test]

@@ -329,13 +329,8 @@ impl Model {
         w
     }
 
-    /// `[|w|^2, w^T y~, H~^T w]` of `w = L^-1 r'(q)`: the per-cell accumulators of [`Belief`]
-    /// for one arbitrary point, O(k^2).
-    fn point_acc(&self, q: Point) -> [f64; 4] {
-        self.acc_of(&self.whiten_correlation(q))
-    }
-
-    /// `[|w|^2, w^T y~, H~^T w]` of a whitened correlation vector `w`, O(k).
+    /// `[|w|^2, w^T y~, H~^T w]` of a whitened correlation vector `w = L^-1 r'(q)` (the
+    /// per-cell accumulators of [`Belief`] for one arbitrary point), O(k).
     fn acc_of(&self, w: &[f64]) -> [f64; 4] {
         let (mut b0, mut b1) = (0.0, 0.0);
         for (v, hw) in w.iter().zip(&self.h_w) {
@@ -875,27 +870,37 @@ impl ChannelPredictor {
         Ok((m[0], v[0]))
     }
 
-    /// [`predict`](Self::predict) at many points, O(k^2) each (one forward substitution per
-    /// point, parallel over points for many; deterministic). A point of the belief grid gets
-    /// the map's values to rounding (the map is updated row by row, this solves at once).
+    /// [`predict`](Self::predict) at many points, O(k^2) each: forward substitutions four
+    /// points per pass over the factor for a few points, the belief-grid kernel (blocks of 16
+    /// points, parallel over blocks) for 8 or more. Deterministic; the two paths agree to rounding, not bit for bit.
     pub fn predict_many(&self, qs: &[Point]) -> Result<(Vec<f64>, Vec<f64>)> {
         let m = self.model()?;
         let est = self.theta_estimated();
-        let one = |(i, q): (usize, &Point)| -> Result<(f64, f64)> {
+        let checked = |(i, q): (usize, &Point)| -> Result<[f64; 2]> {
             if !(q[0].is_finite() && q[1].is_finite()) {
                 return Err(CoreError::invalid("Q", format!("must be finite, row {i} is {q:?}")));
             }
-            let h = checked_regressor("Q", *q, self.config.base_station)?;
-            let c = m.point_acc(*q);
-            Ok(Self::mean_var(m, est, h, c[0], c[1], [c[2], c[3]]))
+            checked_regressor("Q", *q, self.config.base_station)
         };
-        // Threads pay only for many points (e.g. a planner's candidates).
-        let out: Vec<(f64, f64)> = if qs.len() < 16 {
-            qs.iter().enumerate().map(one).collect::<Result<_>>()?
-        } else {
-            qs.par_iter().enumerate().map(one).collect::<Result<_>>()?
-        };
-        Ok(out.into_iter().unzip())
+        if qs.len() < BLOCK / 2 {
+            // A few points (e.g. a refinement's probes): four per pass over the factor.
+            let hs: Vec<[f64; 2]> = qs.iter().enumerate().map(checked).collect::<Result<_>>()?;
+            let mut ws: Vec<Vec<f64>> = qs.iter().map(|q| corr_vec(&m.points, *q, m.beta_m)).collect();
+            m.chol.solve_lower_many_in_place(&mut ws);
+            return Ok(hs
+                .iter()
+                .zip(&ws)
+                .map(|(h, w)| {
+                    let c = m.acc_of(w);
+                    Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]])
+                })
+                .unzip());
+        }
+        // Many points (e.g. a planner's candidates): the belief-grid kernel with the points as
+        // cells, which reads the factor once per 16 points instead of once per point.
+        let mut b = Belief::new("Q", qs.to_vec(), self.config.base_station)?;
+        b.rebuild(m);
+        Ok(b.h.iter().zip(&b.acc).map(|(h, c)| Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]])).unzip())
     }
 
     /// P(Y(q) >= T) = Q((T - mean) / std), the connection-probability factor of Eq. 19, with
