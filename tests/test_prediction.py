@@ -167,6 +167,24 @@ def test_k_adds_equal_one_batch_fit(cfg):
     check_against_brute(inc, X, y, Q, cfg, 7.0)
 
 
+def test_reserve_changes_memory_not_results():
+    X, y = sample(4, 80)
+    ws = ca.Workspace(x=(0.0, 20.0), y=(0.0, 20.0), resolution=20.0 / 16)
+    plain, reserved = make(CONFIGS[0]), make(CONFIGS[0])
+    for p in (plain, reserved):
+        p.set_belief_grid(ws)
+        p.fit(X[:10], y[:10])
+    reserved.reserve(100)
+    reserved.reserve(3)  # never shrinks below what is reserved
+    for i in range(10, 80):  # plain grows its capacity on the way (twice)
+        plain.add(X[i], y[i])
+        reserved.add(X[i], y[i])
+    for a, b in zip(plain.belief_maps(), reserved.belief_maps(), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises((TypeError, OverflowError)):
+        reserved.reserve(-1)
+
+
 @pytest.mark.parametrize("theta", [None, (-12.0, 2.8)])
 def test_adds_between_refits_hold_the_nugget_alpha(theta):
     cfg = dict(theta=theta, alpha=None, noise_var=0.5)
