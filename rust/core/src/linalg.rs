@@ -53,7 +53,7 @@ impl Cholesky {
     }
 
     /// [`Cholesky::push`] with `l = L^-1 cross` already solved (e.g. together with another
-    /// right-hand side by [`Cholesky::solve_lower_two_in_place`]).
+    /// right-hand side by [`Cholesky::solve_lower_many_in_place`]).
     pub fn push_solved(&mut self, mut l: Vec<f64>, diag: f64) -> Result<&[f64]> {
         assert_eq!(l.len(), self.n, "Cholesky::push_solved: l has the wrong length");
         let d2 = diag - l.iter().map(|v| v * v).sum::<f64>();
@@ -73,13 +73,6 @@ impl Cholesky {
     pub fn solve_lower_in_place(&self, b: &mut [f64]) {
         assert_eq!(b.len(), self.n, "Cholesky::solve_lower_in_place: wrong length");
         forward_substitute(&self.data, b);
-    }
-
-    /// Solves `L x = a` and `L y = b` in place in one pass over `L` (half the memory traffic
-    /// of two solves); bit-identical to two [`Cholesky::solve_lower_in_place`] calls.
-    pub fn solve_lower_two_in_place(&self, a: &mut [f64], b: &mut [f64]) {
-        assert!(a.len() == self.n && b.len() == self.n, "Cholesky::solve_lower_two_in_place: wrong length");
-        forward_substitute_two(&self.data, a, b);
     }
 
     /// Solves `L x = b` in place for each of `bs`, four right-hand sides per pass over `L`;
@@ -224,17 +217,14 @@ mod tests {
     }
 
     #[test]
-    fn two_right_hand_sides_solve_as_two_single_solves() {
+    fn many_right_hand_sides_solve_as_single_solves() {
         let a = spd(37);
         let c = Cholesky::from_fn(37, |i, j| a[i][j]).unwrap();
         let b1: Vec<f64> = (0..37).map(|i| (f64::from(i) * 0.3).sin()).collect();
         let b2: Vec<f64> = (0..37).map(|i| f64::from(i) - 9.5).collect();
-        let (mut x1, mut x2) = (b1.clone(), b2.clone());
-        c.solve_lower_two_in_place(&mut x1, &mut x2);
         let (mut y1, mut y2) = (b1.clone(), b2.clone());
         c.solve_lower_in_place(&mut y1);
         c.solve_lower_in_place(&mut y2);
-        assert_eq!((&x1, &x2), (&y1, &y2));
         for n in 1..=9 {
             let mut many: Vec<Vec<f64>> = (0..n).map(|i| if i % 2 == 0 { b1.clone() } else { b2.clone() }).collect();
             c.solve_lower_many_in_place(&mut many);

@@ -491,18 +491,33 @@ impl Belief {
         self.cap = cap;
     }
 
-    /// Finishes one block of a new row: `tmp = (r'(cells, q) - sum l_i w_i) / d` given `tmp`
-    /// after elimination; accumulates |w|^2, a, B of the block's cells.
+    /// Appends row `i` (measurement `q`, factor row `lrow` = row i of L) to one block
+    /// (`blk`: its storage, rows 0..i filled; `cells`, `acc`: its cells and their accumulators):
+    /// `w_i = (r'(cells, q) - sum_j L_ij w_j) / L_ii`, then |w|^2, a, B gain the new entry.
+    /// The only place a row of w is made, so an add and a rebuild give the same bits.
     #[inline]
-    fn finish_block(tmp: &mut [f64; BLOCK], acc: &mut [[f64; 4]], d: f64, row: &NewRow) {
+    fn append_row(
+        blk: &mut [f64],
+        acc: &mut [[f64; 4]],
+        cells: &[Point],
+        q: Point,
+        beta_m: f64,
+        lrow: &[f64],
+        row: &NewRow,
+    ) {
+        let i = lrow.len() - 1;
+        let (old, new) = blk.split_at_mut(i * BLOCK);
+        let mut tmp = corr_block(cells, q, beta_m);
+        eliminate_block(&mut tmp, &lrow[..i], old);
         for (t, a) in tmp.iter_mut().zip(acc) {
-            *t /= d;
+            *t /= lrow[i];
             let v = *t;
             a[0] += v * v;
             a[1] += row.y_w * v;
             a[2] += row.h_w[0] * v;
             a[3] += row.h_w[1] * v;
         }
+        new[..BLOCK].copy_from_slice(&tmp);
     }
 
     /// Appends the row of the newest measurement (the last row of `model`), O(kM): the one
@@ -514,23 +529,17 @@ impl Belief {
         if k == self.cap {
             self.set_capacity((2 * self.cap).max(16));
         }
-        let lrow = model.chol.row(k);
-        let (l, d) = (&lrow[..k], lrow[k]);
-        let (q, beta) = (model.points[k], model.beta_m);
-        let cap = self.cap;
+        let (lrow, q, beta) = (model.chol.row(k), model.points[k], model.beta_m);
         let cells = self.points.chunks(BLOCK);
-        for ((blk, acc), cells) in self.w.chunks_exact_mut(cap * BLOCK).zip(self.acc.chunks_mut(BLOCK)).zip(cells) {
-            let (old, new) = blk.split_at_mut(k * BLOCK);
-            let mut tmp = corr_block(cells, q, beta);
-            eliminate_block(&mut tmp, l, old);
-            Self::finish_block(&mut tmp, acc, d, row);
-            new[..BLOCK].copy_from_slice(&tmp);
+        for ((blk, acc), cells) in self.w.chunks_exact_mut(self.cap * BLOCK).zip(self.acc.chunks_mut(BLOCK)).zip(cells)
+        {
+            Self::append_row(blk, acc, cells, q, beta, lrow, row);
         }
         self.rows += 1;
     }
 
     /// Recomputes every row from `model`, O(k^2 M), block by block (parallel over blocks; each
-    /// block's k rows stay in cache). The same arithmetic as k calls of [`Belief::push_row`].
+    /// block's k rows stay in cache). The same [`Belief::append_row`] as k calls of [`Belief::push_row`].
     fn rebuild(&mut self, model: &Model) {
         let k = model.k();
         // Room for k / 2 more rows: adds after a fit do not re-lay out at once (the unused tail
@@ -542,13 +551,8 @@ impl Belief {
         w.par_chunks_exact_mut(cap * BLOCK).zip(acc.par_chunks_mut(BLOCK)).zip(cells).for_each(
             |((blk, acc), cells)| {
                 for i in 0..k {
-                    let lrow = model.chol.row(i);
-                    let (old, new) = blk.split_at_mut(i * BLOCK);
-                    let mut tmp = corr_block(cells, model.points[i], model.beta_m);
-                    eliminate_block(&mut tmp, &lrow[..i], old);
                     let row = NewRow { y_w: model.y_w[i], h_w: model.h_w[i] };
-                    Self::finish_block(&mut tmp, acc, lrow[i], &row);
-                    new[..BLOCK].copy_from_slice(&tmp);
+                    Self::append_row(blk, acc, cells, model.points[i], model.beta_m, model.chol.row(i), &row);
                 }
             },
         );
@@ -738,21 +742,25 @@ impl ChannelPredictor {
             }
             return Ok(out);
         };
-        if !(q[0].is_finite() && q[1].is_finite()) {
-            return Err(CoreError::invalid("Q", format!("must be finite, row 0 is {q:?}")));
-        }
-        let hq = checked_regressor("Q", q, self.config.base_station)?;
+        let hq = self.checked_query(0, q)?;
         let hx = self.checked_measurement(x, y_db)?;
         let est = self.theta_estimated();
         let model = self.model.as_mut().expect("matched above");
-        let mut wq = corr_vec(&model.points, q, model.beta_m);
-        let mut lx = corr_vec(&model.points, x, model.beta_m);
-        model.chol.solve_lower_two_in_place(&mut wq, &mut lx);
-        let c = model.acc_of(&wq);
-        let out = Self::mean_var(model, est, hq, c[0], c[1], [c[2], c[3]]);
+        let mut solved = [corr_vec(&model.points, q, model.beta_m), corr_vec(&model.points, x, model.beta_m)];
+        model.chol.solve_lower_many_in_place(&mut solved);
+        let [wq, lx] = solved;
+        let out = Self::mean_var(model, est, hq, &model.acc_of(&wq));
         let row = model.push_solved("x", x, y_db, hx, self.config.theta, lx)?;
         self.finish_add(&row);
         Ok(out)
+    }
+
+    /// The regressor h(q) of query point `i` of `Q` after checking it.
+    fn checked_query(&self, i: usize, q: Point) -> Result<[f64; 2]> {
+        if !(q[0].is_finite() && q[1].is_finite()) {
+            return Err(CoreError::invalid("Q", format!("must be finite, row {i} is {q:?}")));
+        }
+        checked_regressor("Q", q, self.config.base_station)
     }
 
     /// The regressor h(x) of a new measurement (x [m], y_i [dB]) after checking both.
@@ -850,9 +858,10 @@ impl ChannelPredictor {
         self.config.theta.is_none()
     }
 
-    /// (mean, variance) from whitened quantities: `a = w^T y~`, `b = H~^T w`, `w_sq = |w|^2`.
+    /// (mean, variance) from a cell's accumulators `acc = [|w|^2, a = w^T y~, b = H~^T w]`.
     #[inline(always)]
-    fn mean_var(m: &Model, estimated: bool, h: [f64; 2], w_sq: f64, a: f64, b: [f64; 2]) -> (f64, f64) {
+    fn mean_var(m: &Model, estimated: bool, h: [f64; 2], acc: &[f64; 4]) -> (f64, f64) {
+        let (w_sq, a, b) = (acc[0], acc[1], [acc[2], acc[3]]);
         let t = m.theta;
         let mean = h[0] * t[0] + h[1] * t[1] + a - (b[0] * t[0] + b[1] * t[1]);
         let mut v = 1.0 - w_sq;
@@ -876,31 +885,19 @@ impl ChannelPredictor {
     pub fn predict_many(&self, qs: &[Point]) -> Result<(Vec<f64>, Vec<f64>)> {
         let m = self.model()?;
         let est = self.theta_estimated();
-        let checked = |(i, q): (usize, &Point)| -> Result<[f64; 2]> {
-            if !(q[0].is_finite() && q[1].is_finite()) {
-                return Err(CoreError::invalid("Q", format!("must be finite, row {i} is {q:?}")));
-            }
-            checked_regressor("Q", *q, self.config.base_station)
-        };
         if qs.len() < BLOCK / 2 {
             // A few points (e.g. a refinement's probes): four per pass over the factor.
-            let hs: Vec<[f64; 2]> = qs.iter().enumerate().map(checked).collect::<Result<_>>()?;
+            let hs: Vec<[f64; 2]> =
+                qs.iter().enumerate().map(|(i, q)| self.checked_query(i, *q)).collect::<Result<_>>()?;
             let mut ws: Vec<Vec<f64>> = qs.iter().map(|q| corr_vec(&m.points, *q, m.beta_m)).collect();
             m.chol.solve_lower_many_in_place(&mut ws);
-            return Ok(hs
-                .iter()
-                .zip(&ws)
-                .map(|(h, w)| {
-                    let c = m.acc_of(w);
-                    Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]])
-                })
-                .unzip());
+            return Ok(hs.iter().zip(&ws).map(|(h, w)| Self::mean_var(m, est, *h, &m.acc_of(w))).unzip());
         }
         // Many points (e.g. a planner's candidates): the belief-grid kernel with the points as
         // cells, which reads the factor once per 16 points instead of once per point.
         let mut b = Belief::new("Q", qs.to_vec(), self.config.base_station)?;
         b.rebuild(m);
-        Ok(b.h.iter().zip(&b.acc).map(|(h, c)| Self::mean_var(m, est, *h, c[0], c[1], [c[2], c[3]])).unzip())
+        Ok(b.h.iter().zip(&b.acc).map(|(h, c)| Self::mean_var(m, est, *h, c)).unzip())
     }
 
     /// P(Y(q) >= T) = Q((T - mean) / std), the connection-probability factor of Eq. 19, with
@@ -1067,7 +1064,7 @@ impl ChannelPredictor {
             if weights.is_some_and(|w| !w[i]) {
                 continue;
             }
-            let (_, var) = Self::mean_var(m, est, *h, acc[0], acc[1], [acc[2], acc[3]]);
+            let (_, var) = Self::mean_var(m, est, *h, acc);
             let mut cq = *x;
             if est {
                 let z = m.theta_z([h[0] - acc[2], h[1] - acc[3]]);
@@ -1085,7 +1082,7 @@ multiversion! {
     /// `ChannelPredictor::mean_var` of every cell (h, acc) into `mean`, `var`.
     fn fill_maps(m: &Model, estimated: bool, h: &[[f64; 2]], acc: &[[f64; 4]], mean: &mut [f64], var: &mut [f64]) {
         for (((h, c), mu), v) in h.iter().zip(acc).zip(mean.iter_mut()).zip(var.iter_mut()) {
-            (*mu, *v) = ChannelPredictor::mean_var(m, estimated, *h, c[0], c[1], [c[2], c[3]]);
+            (*mu, *v) = ChannelPredictor::mean_var(m, estimated, *h, c);
         }
     }
 }
