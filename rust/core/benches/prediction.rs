@@ -69,7 +69,7 @@ fn bench(c: &mut Criterion) {
     for side in [32, 64] {
         let (p, _, _) = predictor(300, side);
         g.bench_with_input(BenchmarkId::new("mean+var", side * side), &side, |b, _| {
-            b.iter(|| (black_box(p.belief_mean()), black_box(p.belief_var())));
+            b.iter(|| black_box(p.belief_maps().expect("fitted, with a grid")));
         });
     }
     g.finish();

@@ -967,7 +967,9 @@ impl ChannelPredictor {
     /// `(belief_mean, belief_var)`, or an error before a fit or without a belief grid.
     pub fn belief_maps(&self) -> Result<(Vec<f64>, Vec<f64>)> {
         self.belief()?;
-        Ok((self.belief_mean(), self.belief_var()))
+        let (mut mean, mut var) = (Vec::new(), Vec::new());
+        self.belief_maps_into(&mut mean, &mut var);
+        Ok((mean, var))
     }
 
     /// sigma^2_{k,ave}: mean of the belief variance over the cells selected by `weights`

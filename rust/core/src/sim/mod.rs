@@ -673,8 +673,7 @@ impl Sim {
     pub fn render_state(&self) -> Result<RenderState> {
         let ep = self.episode()?;
         let s = &self.scenario;
-        let mean = ep.predictor.belief_mean();
-        let var = ep.predictor.belief_var();
+        let (mean, var) = ep.predictor.belief_maps()?;
         let p_connect = mean.iter().zip(&var).map(|(m, v)| probability_above(*m, *v, s.threshold_db)).collect();
         Ok(RenderState {
             truth_workspace: self.truth_ws.clone(),
