@@ -77,7 +77,10 @@ def test_vector_env_equals_n_single_envs_step_for_step(env_id):
     n, steps, horizon, seed = 3, 13, 5, 21
     kw = dict(SMALL)
     venv = make_vec(env_id, n, max_episode_steps=horizon, **kw)
-    singles = [gym.make(env_id, max_episode_steps=horizon, **kw) for _ in range(n)]
+    # The time entry of the observation is t / the scenario's max_episode_steps; gym.make's own
+    # max_episode_steps only sets the TimeLimit, so the single envs get the key in their scenario.
+    scenario = commaware.Scenario(commaware.ENV_IDS[env_id][1], max_episode_steps=horizon, **kw)
+    singles = [gym.make(env_id, max_episode_steps=horizon, scenario=scenario) for _ in range(n)]
     obs, _ = venv.reset(seed=seed)
     single_obs = [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]
     for i in range(n):

@@ -110,19 +110,23 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
             self._renderer.close()
             self._renderer = None
 
-    def planner_action(self, objective: str, gamma: float | None = None) -> Any:
-        """The greedy planner's action for the current state, from the robot's belief only.
+    def planner_action(self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 8) -> Any:
+        """The planner's action for the current state, from the robot's belief only (read at truth-cell centres).
 
         Args:
             objective: ``"chnl"`` (Eq. 12-13), ``"tgt"`` (Eq. 19-20), ``"tot"`` (Eq. 21 with the scenario's
                 gamma(t), or ``gamma``), ``"unaware"`` (sensing quality alone), ``"chnl_optimal"`` (the position
                 minimising the averaged variance after one more measurement).
             gamma: the weight of J_chnl in ``"tot"``; ``None`` uses the scenario's schedule.
+            horizon: 1 is the greedy planner; H > 1 the receding-horizon (non-myopic) planner: the first move of
+                the H-step path maximising the summed objective (beam search over ``beam_width`` paths, the target
+                predicted with the scenario's A, J_chnl along the path exact), see ``planning::plan_horizon``.
+            beam_width: paths kept per step of the receding-horizon search.
 
         Returns:
             An element of ``action_space``: u / u_max (float32 (2,)) or the nearest discrete action (int).
         """
-        return self._sim.planner_action(objective, gamma)
+        return self._sim.planner_action(objective, gamma, horizon, beam_width)
 
     def __reduce__(self) -> tuple[Any, ...]:
         # Pickles by its config (preset + overrides); the unpickled env is fresh (call reset).
@@ -164,6 +168,12 @@ class ChannelLearningEnv(_CommAwareEnv):
     | maps[3] | (H, W) | free space W_f (1 free, 0 obstacle) | {0, 1} |
     | maps[4] | (H, W) | 1 where a measurement (prior or own) lies in the cell | {0, 1} |
     | robot | (2,) | position, 2 (q - lo) / (hi - lo) - 1 per axis | [-1, 1] |
+    | time | (1,) | t / max_episode_steps (the scenario key; see Episode End) | [0, 1] |
+
+    The maps are the belief at the belief-grid cell centres. Every belief quantity that pays a
+    reward or decides a planner's move is read where the truth is: at the centre of the truth
+    cell containing the position (reception and measurements are per truth cell), so a measured
+    cell is known exactly and its connection probability is 0 or 1.
 
     ## Rewards
 
@@ -183,7 +193,11 @@ class ChannelLearningEnv(_CommAwareEnv):
 
     Never terminates. Truncated after ``max_episode_steps`` (200) by the ``TimeLimit`` of the
     registration (``gymnasium.make(..., max_episode_steps=n)`` changes it; the native vector env
-    truncates itself at the same key).
+    truncates itself at the same key). The ``time`` entry divides by the scenario's
+    ``max_episode_steps`` key; ``gymnasium.make``'s own ``max_episode_steps`` argument only sets
+    the ``TimeLimit``, so to shorten episodes with a matching ``time`` pass the key in the
+    scenario too: ``gymnasium.make(id, max_episode_steps=n, scenario=Scenario(preset,
+    max_episode_steps=n))`` (``make_vec`` and ``commaware.sb3`` pass it through).
 
     ## Arguments
 
@@ -198,6 +212,9 @@ class ChannelLearningEnv(_CommAwareEnv):
 
     ## Version History
 
+    * v0 (revised in commaware 0.2): the belief of the reward and the planners is read at the
+      truth cell's centre instead of the continuous position (a measured cell can no longer be
+      believed connected while its packets are dropped); new observation entry ``time``.
     * v0: Initial version.
     """
 
@@ -234,13 +251,19 @@ class TargetTrackingEnv(_CommAwareEnv):
     | target[0:2] | (2,) | x^(t+1|t), normalised like the robot | [-3, 3] |
     | target[2:4] | (2,) | sqrt(P_xx), sqrt(P_yy) divided by the half extent of W | [0, 3] |
     | target[4] | () | correlation P_xy / sqrt(P_xx P_yy) | [-1, 1] |
+    | target[5:7] | (2,) | x^(t+1|t) - q relative to the robot, divided by the half extent of W | [-4, 4] |
+    | time | (1,) | t / max_episode_steps | [0, 1] |
 
     ## Rewards
 
     ``reward_mode="expected"`` (default): tr E{I_x(t+1)} = Prob{connected at q'} tr(Lambda^-1)
     (Eq. 18-19), with the connection probability from the robot's predictor before it measures
-    q' and Lambda at the predicted target x^(t+1|t): exactly the objective J_tgt(u) of Eq. 19
-    that ``planner_action("tgt")`` maximises. ``"realized"``: lambda(t+1) tr(Lambda^-1(q', x(t+1))),
+    q' (read at the centre of q''s truth cell, where reception is decided) and Lambda at q' and
+    the predicted target x^(t+1|t): exactly the objective J_tgt(u) of Eq. 19 that
+    ``planner_action("tgt")`` maximises. It is the paper's objective, not the goal: the goal is a
+    small tr P at the base station, and ``reward_mode="neg_trace_p"`` pays exactly that
+    (-tr P(t+1|t+1) each step, so the return is -T times the time-averaged tr P that
+    ``baselines.evaluate`` reports). ``"realized"``: lambda(t+1) tr(Lambda^-1(q', x(t+1))),
     the information really delivered. Both are divided by the largest possible tr(Lambda^-1),
     (1 + 1 / rho) / eps, so they lie in [0, 1]. ``"neg_trace_p"``: -tr P_x(t+1|t+1) [m^2].
 
@@ -263,6 +286,9 @@ class TargetTrackingEnv(_CommAwareEnv):
 
     ## Version History
 
+    * v0 (revised in commaware 0.2): belief read at the truth cell's centre (reward, ``p_connect``,
+      planners); observation entries ``target[5:7]`` (the target estimate relative to the robot)
+      and ``time``.
     * v0: Initial version.
     """
 
@@ -278,8 +304,9 @@ class CommAwareEnv(_CommAwareEnv):
     The world of ``TargetTrackingEnv``; the objective is J_tot = J_tgt + gamma(t) J_chnl, which
     for large gamma is pure channel learning (Sec. III-A) and for gamma = 0 pure
     communication-aware tracking (Sec. III-B). gamma(t) follows ``gamma_schedule``
-    (``constant``, ``linear``: gamma max(0, 1 - t / gamma_steps), ``exponential``:
-    gamma exp(-t / gamma_steps)), so the robot learns the channel first and tracks later.
+    (``constant``: gamma; ``exponential`` (default): gamma gamma_decay^t, gamma_decay = 0.98;
+    ``step``: gamma before step ``gamma_switch``, ``gamma_final`` after), so the robot learns
+    the channel first and tracks later.
 
     ## Action Space
 
@@ -287,7 +314,8 @@ class CommAwareEnv(_CommAwareEnv):
 
     ## Observation Space
 
-    As ``TargetTrackingEnv`` (``maps``, ``robot``, ``target``).
+    As ``TargetTrackingEnv`` (``maps``, ``robot``, ``target``, ``time``), plus ``gamma`` (1,):
+    gamma(t), the current weight of J_chnl in the reward, clipped to [0, 10].
 
     ## Rewards
 
@@ -307,11 +335,13 @@ class CommAwareEnv(_CommAwareEnv):
     ## Arguments
 
     ``gymnasium.make("commaware/CommAware-v0", render_mode=None, scenario="paper_tracking",
-    gamma=1.0, gamma_schedule="linear", gamma_steps=100.0, **overrides)``; ``info`` as
+    gamma=1.0, gamma_schedule="exponential", gamma_decay=0.98, **overrides)``; ``info`` as
     ``TargetTrackingEnv``.
 
     ## Version History
 
+    * v0 (revised in commaware 0.2): belief read at the truth cell's centre; observation entries
+      ``target[5:7]``, ``time`` and ``gamma``.
     * v0: Initial version.
     """
 

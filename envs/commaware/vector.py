@@ -152,9 +152,16 @@ class _NativeVectorEnv(VectorEnv):
             self._renderers = [Renderer("rgb_array", RENDER_FPS) for _ in range(self.num_envs)]
         return tuple(r.draw(self._batch.render_state(i)) for i, r in enumerate(self._renderers))
 
-    def planner_actions(self, objective: str, gamma: float | None = None) -> np.ndarray:
-        """The greedy planner's action of every sub-env (see ``planner_action`` of the single env), batched."""
-        return np.stack([np.asarray(self._batch.planner_action(i, objective, gamma)) for i in range(self.num_envs)])
+    def planner_actions(
+        self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 8
+    ) -> np.ndarray:
+        """The planner's action of every sub-env (see ``planner_action`` of the single env), batched."""
+        return np.stack(
+            [
+                np.asarray(self._batch.planner_action(i, objective, gamma, horizon, beam_width))
+                for i in range(self.num_envs)
+            ]
+        )
 
     def close_extras(self, **kwargs: Any) -> None:
         for r in self._renderers:

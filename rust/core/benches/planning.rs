@@ -50,6 +50,8 @@ fn bench_planning(c: &mut Criterion) {
             target_pred: Some([25.0, 27.0]),
             sensing: &sensing,
             threshold_db: -55.0,
+            cells: None,
+            target_a: None,
         };
         for objective in [Objective::Chnl, Objective::Tgt, Objective::Tot { gamma: 0.5 }, Objective::ChnlOptimal] {
             group.bench_with_input(BenchmarkId::new(objective.name(), k), &k, |b, _| {

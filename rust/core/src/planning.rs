@@ -43,8 +43,9 @@ use rayon::prelude::*;
 use crate::channel::{MIN_BS_DISTANCE_M, checked_regressor};
 use crate::error::{CoreError, Result, check_all_finite, check_finite, check_non_negative, check_positive};
 use crate::geometry::{Point, Workspace, dist};
+use crate::prediction::PointBelief;
 use crate::prediction::{ChannelPredictor, probability_above};
-use crate::tracking::SensingModel;
+use crate::tracking::{Mat2, SensingModel};
 
 /// Rounds of compass search in (heading, radius) after the candidate scan (at most 4
 /// objective evaluations each). Steps start at half the candidate spacing and halve after
@@ -491,6 +492,16 @@ pub struct PlanContext<'a> {
     pub sensing: &'a SensingModel,
     /// Upsilon_dB,T [dB]: packets below it are dropped.
     pub threshold_db: f64,
+    /// The grid of the ground truth, if the truth is one value per cell (as in the
+    /// environments): every belief quantity of a position (mean, variance, P(connected), the
+    /// averaged variance after measuring it) is then read at the centre of its cell, where
+    /// reception is decided and where a measurement is stored (ARCHITECTURE.md sec. 9), so a
+    /// measured cell is known exactly. `None`: at the position itself. The sensing term
+    /// tr(Lambda^-1(q, x)) always uses the position q.
+    pub cells: Option<&'a Workspace>,
+    /// The target's dynamics A of x(t+1) = A x(t) + zeta, for the receding-horizon planner's
+    /// predictions x^(t+h|t) = A^(h-1) x^(t+1|t) ([`plan_horizon`]); `None`: A = I.
+    pub target_a: Option<Mat2>,
 }
 
 /// An objective's value at one position.
@@ -559,6 +570,12 @@ impl<'a> Evaluator<'a> {
         Ok(Self { ctx, objective, target, alpha_db2, tr_max: max_info_trace(&sensing), mask, avg_now_db2 })
     }
 
+    /// Where the belief of position `q` is read: the centre of its truth cell
+    /// ([`PlanContext::cells`]), or `q` itself.
+    fn belief_point(&self, q: Point) -> Point {
+        self.ctx.cells.and_then(|ws| ws.cell_of(q).map(|c| ws.cell_center(c))).unwrap_or(q)
+    }
+
     /// The objective at each of `qs` (one batch: `predict_many` and
     /// `averaged_variance_after_many` are much cheaper per point than single calls).
     fn values(&self, qs: &[Point]) -> Result<Vec<ObjectiveValue>> {
@@ -566,19 +583,20 @@ impl<'a> Evaluator<'a> {
         let info = |q: Point| ctx.sensing.info_trace(q, self.target);
         let j_tgt = |q: Point, mean: f64, var: f64| probability_above(mean, var, ctx.threshold_db) * info(q);
         let out = |raw: f64, normalized: f64| ObjectiveValue { raw, normalized };
+        let bq: Vec<Point> = qs.iter().map(|q| self.belief_point(*q)).collect();
         Ok(match self.objective {
             Objective::Unaware => qs.iter().map(|&q| out(info(q), info(q) / self.tr_max)).collect(),
             Objective::ChnlOptimal => {
-                let after = ctx.predictor.averaged_variance_after_many(qs, Some(&self.mask))?;
+                let after = ctx.predictor.averaged_variance_after_many(&bq, Some(&self.mask))?;
                 after.iter().map(|a| out(self.avg_now_db2 - a, (self.avg_now_db2 - a) / self.alpha_db2)).collect()
             }
             Objective::Chnl => {
-                let (_, var) = ctx.predictor.predict_many(qs)?;
+                let (_, var) = ctx.predictor.predict_many(&bq)?;
                 var.iter().map(|&s2| out(s2, s2 / self.alpha_db2)).collect()
             }
             Objective::Tgt | Objective::Tot { .. } => {
                 let gamma = if let Objective::Tot { gamma } = self.objective { gamma } else { 0.0 };
-                let (mean, var) = ctx.predictor.predict_many(qs)?;
+                let (mean, var) = ctx.predictor.predict_many(&bq)?;
                 let mut v = Vec::with_capacity(qs.len());
                 for ((&q, &m), &s2) in qs.iter().zip(&mean).zip(&var) {
                     let j = j_tgt(q, m, s2);
@@ -609,6 +627,211 @@ pub fn plan(ctx: &PlanContext<'_>, objective: Objective, cfg: &PlannerConfig) ->
         |q| ev.admissible(q),
         |qs| Ok(ev.values(qs)?.into_iter().map(|v| v.normalized).collect()),
     )
+}
+
+/// Configuration of the receding-horizon planner ([`plan_horizon`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HorizonConfig {
+    /// Steps looked ahead H (1: the greedy planner, [`plan`]).
+    pub horizon: usize,
+    /// Paths kept per step B (beam search).
+    pub beam_width: usize,
+}
+
+impl HorizonConfig {
+    /// H = 6 steps, B = 8 paths.
+    pub const DEFAULT: Self = Self { horizon: 6, beam_width: 8 };
+    /// Largest horizon accepted.
+    pub const MAX_HORIZON: usize = 64;
+    /// Largest beam accepted.
+    pub const MAX_BEAM: usize = 4096;
+
+    /// Checks 1 <= horizon <= 64 and 1 <= beam_width <= 4096.
+    pub fn validated(self) -> Result<Self> {
+        if !(1..=Self::MAX_HORIZON).contains(&self.horizon) {
+            return Err(CoreError::invalid(
+                "horizon",
+                format!("must be in 1..={}, got {}", Self::MAX_HORIZON, self.horizon),
+            ));
+        }
+        if !(1..=Self::MAX_BEAM).contains(&self.beam_width) {
+            return Err(CoreError::invalid(
+                "beam_width",
+                format!("must be in 1..={}, got {}", Self::MAX_BEAM, self.beam_width),
+            ));
+        }
+        Ok(self)
+    }
+}
+
+impl Default for HorizonConfig {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// A partial path of the beam search.
+#[derive(Debug, Clone)]
+struct PathNode {
+    /// Position after the last step [m].
+    pos: Point,
+    /// Index of the first control in [`candidate_controls`].
+    first: usize,
+    /// Sum of the step values so far.
+    value: f64,
+    /// Belief points measured along the path (indices into the decision's cache), in order.
+    path: Vec<usize>,
+}
+
+/// The non-myopic (receding-horizon) planner: the first control of the H-step path that
+/// maximises the sum of the objective's normalised step values, found by beam search; the
+/// robot then replans every step.
+///
+/// - Step h (1..=H) of a path at position p_h scores the objective there as [`plan`] does,
+///   with the target predicted h steps ahead, x^(t+h|t) = A^(h-1) x^(t+1|t)
+///   ([`PlanContext::target_a`]), and J_chnl replaced by the variance at p_h *after measuring
+///   the path's earlier points* ([`ChannelPredictor::variance_after_path`]): kriging variances
+///   do not depend on the values to be measured, so J_chnl along a path is exact.
+/// - P(connected at p_h) is the current belief's Q((T - mean) / std): by the tower property
+///   it is exactly the probability, given what the robot knows now, that the packet sent from
+///   p_h will be received, whatever the path measures before, so the expected J_tgt along the
+///   path is exact too.
+/// - `Tot` keeps gamma = gamma(t) over the horizon. `ChnlOptimal` is not supported (its
+///   one-step value is already O(kM) per candidate).
+/// - Moves: at step 1 the greedy planner's candidate set ([`candidate_controls`], no
+///   refinement); from step 2 on stay + the `n_headings` moves of length u_max (the outer
+///   ring), so a decision costs about `n_candidates + B (H - 1) (n_headings + 1)` step
+///   evaluations. Next positions must be admissible as in [`plan`].
+/// - Beam: after each step the children are ranked by value (ties: expansion order, i.e.
+///   parent rank, then control index), only the best one per end cell (of
+///   [`PlanContext::cells`], or per exact end position without cells) is kept (diversity), then
+///   the best `beam_width`. With a beam at least as wide as the number of paths and no cells,
+///   the search is exhaustive for the objectives whose step value depends only on the
+///   position and the step (`Tgt`, `Unaware`); with `Chnl`/`Tot` it is a heuristic.
+/// - `horizon = 1` is exactly [`plan`] (with its refinement).
+///
+/// `Plan::value` is the chosen path's value, `Plan::candidate` its first control's index,
+/// `Plan::evaluations` the number of step values computed.
+pub fn plan_horizon(
+    ctx: &PlanContext<'_>,
+    objective: Objective,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+) -> Result<Plan> {
+    let cfg = cfg.validated()?;
+    let hz = hz.validated()?;
+    if hz.horizon == 1 {
+        return plan(ctx, objective, &cfg);
+    }
+    if objective == Objective::ChnlOptimal {
+        return Err(CoreError::invalid(
+            "objective",
+            "\"chnl_optimal\" has no receding-horizon form; use \"chnl\" (Eq. 12) with horizon > 1",
+        ));
+    }
+    ctx.workspace.check_free("robot", ctx.robot)?;
+    let ev = Evaluator::new(ctx, objective)?;
+    if let Some(a) = ctx.target_a {
+        check_all_finite("target_a", &[a[0][0], a[0][1], a[1][0], a[1][1]])?;
+    }
+    let a = ctx.target_a.unwrap_or([[1.0, 0.0], [0.0, 1.0]]);
+    let mut targets = vec![ev.target];
+    for h in 1..hz.horizon {
+        let x = targets[h - 1];
+        targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
+    }
+    let first_controls = candidate_controls(&cfg);
+    let mut later_controls = vec![[0.0, 0.0]];
+    later_controls.extend((0..cfg.n_headings).map(|j| polar(cfg.u_max_m, heading(j, cfg.n_headings))));
+    let gamma = if let Objective::Tot { gamma } = objective { gamma } else { 0.0 };
+    let (wants_tgt, wants_chnl) = match objective {
+        Objective::Tgt => (true, false),
+        Objective::Tot { .. } => (true, true),
+        Objective::Chnl => (false, true),
+        Objective::Unaware | Objective::ChnlOptimal => (false, false),
+    };
+
+    // Beliefs of the belief points met so far, keyed by the point's bits.
+    let mut cache: Vec<PointBelief> = Vec::new();
+    let mut index: std::collections::HashMap<[u64; 2], usize> = std::collections::HashMap::new();
+    let key = |p: Point| [p[0].to_bits(), p[1].to_bits()];
+    let mut beam = vec![PathNode { pos: ctx.robot, first: usize::MAX, value: 0.0, path: Vec::new() }];
+    let mut evaluations = 0;
+    for (h, target) in targets.iter().enumerate() {
+        let controls = if h == 0 { &first_controls } else { &later_controls };
+        // Children in expansion order (parent rank, then control index).
+        let mut children: Vec<(usize, usize, Point)> = Vec::new();
+        for (b, node) in beam.iter().enumerate() {
+            for (c, u) in controls.iter().enumerate() {
+                let p = step(node.pos, *u);
+                if ev.admissible(p) {
+                    children.push((b, c, p));
+                }
+            }
+        }
+        if children.is_empty() {
+            return Err(CoreError::InvalidState(format!(
+                "no admissible control: every candidate step from {:?} leaves the free space",
+                ctx.robot
+            )));
+        }
+        let belief_pts: Vec<Point> = children.iter().map(|&(_, _, p)| ev.belief_point(p)).collect();
+        if wants_tgt || wants_chnl {
+            let mut new_pts = Vec::new();
+            for bp in &belief_pts {
+                if let std::collections::hash_map::Entry::Vacant(e) = index.entry(key(*bp)) {
+                    e.insert(cache.len() + new_pts.len());
+                    new_pts.push(*bp);
+                }
+            }
+            cache.extend(ctx.predictor.point_beliefs(&new_pts)?);
+        }
+        let mut scored: Vec<(f64, PathNode)> = Vec::with_capacity(children.len());
+        for (&(b, c, p), bp) in children.iter().zip(&belief_pts) {
+            let parent = &beam[b];
+            let info = ctx.sensing.info_trace(p, *target);
+            let mut v = 0.0;
+            let mut path = parent.path.clone();
+            if wants_tgt || wants_chnl {
+                let i = index[&key(*bp)];
+                let pb = &cache[i];
+                if wants_tgt {
+                    v += probability_above(pb.mean_db, pb.var_db2, ctx.threshold_db) * info / ev.tr_max;
+                }
+                if wants_chnl {
+                    let refs: Vec<&PointBelief> = parent.path.iter().map(|&j| &cache[j]).collect();
+                    let var = ctx.predictor.variance_after_path(pb, &refs);
+                    v += if objective == Objective::Chnl { 1.0 } else { gamma } * var / ev.alpha_db2;
+                }
+                path.push(i);
+            } else {
+                v += info / ev.tr_max;
+            }
+            if !v.is_finite() {
+                return Err(CoreError::InvalidState(format!("the objective is not finite at {p:?}: {v}")));
+            }
+            let first = if h == 0 { c } else { parent.first };
+            scored.push((parent.value + v, PathNode { pos: p, first, value: parent.value + v, path }));
+        }
+        evaluations += scored.len();
+        // Stable: ties keep the expansion order.
+        let mut order: Vec<usize> = (0..scored.len()).collect();
+        order.sort_by(|&i, &j| scored[j].0.total_cmp(&scored[i].0));
+        let mut seen = std::collections::HashSet::new();
+        let mut next = Vec::with_capacity(hz.beam_width);
+        for i in order {
+            if seen.insert(key(belief_pts[i])) {
+                next.push(scored[i].1.clone());
+                if next.len() == hz.beam_width {
+                    break;
+                }
+            }
+        }
+        beam = next;
+    }
+    let best = &beam[0];
+    let u = first_controls[best.first];
+    Ok(Plan { u, next: step(ctx.robot, u), value: best.value, candidate: best.first, evaluations })
 }
 
 /// The objective at each of `points` [m] (any finite positions, feasible or not; not at the
@@ -839,7 +1062,16 @@ mod objective_tests {
         robot: Point,
         target: Option<Point>,
     ) -> PlanContext<'a> {
-        PlanContext { workspace: ws, predictor: p, robot, target_pred: target, sensing: s, threshold_db: -55.0 }
+        PlanContext {
+            workspace: ws,
+            predictor: p,
+            robot,
+            target_pred: target,
+            sensing: s,
+            threshold_db: -55.0,
+            cells: None,
+            target_a: None,
+        }
     }
 
     type Case<'a> = (Objective, Box<dyn Fn(Point) -> f64 + 'a>);
@@ -988,6 +1220,124 @@ mod objective_tests {
             plan(&ctx(&ws, &no_grid, &s, [30.0, 40.0], None), Objective::ChnlOptimal, &COARSE),
             Err(CoreError::InvalidState(_))
         ));
+    }
+
+    /// Every path of `h` steps over the horizon planner's moves (first: `cfg`'s candidates,
+    /// then stay + the outer ring), as (first control index, positions).
+    fn all_paths(robot: Point, cfg: &PlannerConfig, h: usize) -> Vec<(usize, Vec<Point>)> {
+        let first = candidate_controls(cfg);
+        let mut later = vec![[0.0, 0.0]];
+        later.extend((0..cfg.n_headings).map(|j| polar(cfg.u_max_m, heading(j, cfg.n_headings))));
+        let mut paths: Vec<(usize, Vec<Point>)> =
+            first.iter().enumerate().map(|(i, u)| (i, vec![step(robot, *u)])).collect();
+        for _ in 1..h {
+            paths = paths
+                .into_iter()
+                .flat_map(|(i, p)| {
+                    later.iter().map(move |u| {
+                        let mut q = p.clone();
+                        q.push(step(*p.last().unwrap(), *u));
+                        (i, q)
+                    })
+                })
+                .collect();
+        }
+        paths
+    }
+
+    #[test]
+    fn horizon_one_is_the_greedy_planner() {
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(false, 40);
+        let c = ctx(&ws, &p, &s, [24.0, 22.0], Some([27.0, 25.0]));
+        for obj in [Objective::Chnl, Objective::Tgt, Objective::Tot { gamma: 0.4 }, Objective::Unaware] {
+            let one = HorizonConfig { horizon: 1, beam_width: 3 };
+            assert_eq!(
+                plan_horizon(&c, obj, &PlannerConfig::DEFAULT, &one).unwrap(),
+                plan(&c, obj, &PlannerConfig::DEFAULT).unwrap()
+            );
+        }
+        let e = plan_horizon(&c, Objective::ChnlOptimal, &COARSE, &HorizonConfig::DEFAULT).unwrap_err();
+        assert!(e.to_string().contains("objective"));
+        for (h, b, name) in [(0, 4, "horizon"), (65, 4, "horizon"), (3, 0, "beam_width")] {
+            let e =
+                plan_horizon(&c, Objective::Tgt, &COARSE, &HorizonConfig { horizon: h, beam_width: b }).unwrap_err();
+            assert!(matches!(&e, CoreError::InvalidParameter { name: n, .. } if n == name), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_wide_beam_is_the_exhaustive_search() {
+        // Brute force over every path: the tracking objective with the target moving by A, and
+        // J_chnl along the path from a predictor that really adds the path's measurements.
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let tr_max = max_info_trace(&s);
+        let cfg = PlannerConfig { u_max_m: 2.0, n_headings: 4, n_radii: 1, refine: false };
+        let a: Mat2 = [[0.9, -0.2], [0.25, 0.95]];
+        let (robot, x1) = ([24.0, 22.0], [27.0, 25.0]);
+        for known in [true, false] {
+            let p = predictor(known, 40);
+            let mut c = ctx(&ws, &p, &s, robot, Some(x1));
+            c.target_a = Some(a);
+            let tgt_value = |path: &[Point]| {
+                let mut x = x1;
+                let mut v = 0.0;
+                for q in path {
+                    v += p.connection_probability(*q, -55.0).unwrap() * s.info_trace(*q, x) / tr_max;
+                    x = [a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]];
+                }
+                v
+            };
+            let chnl_value = |path: &[Point]| {
+                let mut added = p.clone();
+                let mut v = 0.0;
+                for q in path {
+                    v += added.predict(*q).unwrap().1 / 4.0;
+                    if !added.measurements().0.contains(q) {
+                        added.add(*q, -60.0).unwrap();
+                    }
+                }
+                v
+            };
+            for (obj, h, f) in
+                [(Objective::Tgt, 3, &tgt_value as &dyn Fn(&[Point]) -> f64), (Objective::Chnl, 2, &chnl_value)]
+            {
+                let paths = all_paths(robot, &cfg, h);
+                let best = paths.iter().map(|(_, q)| f(q)).fold(f64::NEG_INFINITY, f64::max);
+                let plan = plan_horizon(&c, obj, &cfg, &HorizonConfig { horizon: h, beam_width: paths.len() }).unwrap();
+                assert_relative_eq!(plan.value, best, max_relative = 1e-9);
+                let chosen = paths
+                    .iter()
+                    .filter(|(i, _)| *i == plan.candidate)
+                    .map(|(_, q)| f(q))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                assert_relative_eq!(chosen, best, max_relative = 1e-9);
+                // A narrow beam can only do worse.
+                let narrow = plan_horizon(&c, obj, &cfg, &HorizonConfig { horizon: h, beam_width: 2 }).unwrap();
+                assert!(narrow.value <= plan.value * (1.0 + 1e-12), "{obj:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_belief_is_read_at_cell_centres() {
+        // With `cells`, every position of a cell scores the belief at its centre, and the
+        // sensing term at the position itself.
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(true, 20);
+        let centre = ws.cell_center(ws.cell_of(p.measurements().0[3]).unwrap());
+        let mut c = ctx(&ws, &p, &s, [24.0, 22.0], Some([27.0, 25.0]));
+        c.cells = Some(&ws);
+        let inside = [centre[0] + 0.3, centre[1] - 0.2];
+        let v = objective_values(&c, Objective::Chnl, &[inside, centre]).unwrap();
+        assert_eq!(v[0], v[1]);
+        assert_eq!(v[1].raw, p.predict(centre).unwrap().1);
+        let t = objective_values(&c, Objective::Tgt, &[inside]).unwrap()[0].raw;
+        let want = p.connection_probability(centre, -55.0).unwrap() * s.info_trace(inside, [27.0, 25.0]);
+        assert_relative_eq!(t, want, max_relative = 1e-12);
     }
 
     #[test]

@@ -1080,6 +1080,86 @@ impl ChannelPredictor {
     }
 }
 
+/// The posterior at one point, with what its covariance with other points needs: the whitened
+/// correlation w(q) = L^-1 r'(q) and (theta estimated) z(q) = T_HH^-T g(q), so that
+/// `C_k(a, b) = alpha [r'(a, b) - w(a)^T w(b) + z(a)^T z(b)]` (Eq. 10/11 off the diagonal).
+/// Made by [`ChannelPredictor::point_beliefs`] for one predictor state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointBelief {
+    /// The point q [m].
+    pub point: Point,
+    /// Predicted mean [dB] (Eq. 7).
+    pub mean_db: f64,
+    /// Predicted variance [dB^2] (Eq. 10/11, clamped at 0).
+    pub var_db2: f64,
+    w: Vec<f64>,
+    z: [f64; 2],
+}
+
+impl ChannelPredictor {
+    /// [`PointBelief`]s at `qs` (O(k^2) each; four points per pass over the factor).
+    pub fn point_beliefs(&self, qs: &[Point]) -> Result<Vec<PointBelief>> {
+        let m = self.model()?;
+        let est = self.theta_estimated();
+        let hs: Vec<[f64; 2]> = qs.iter().enumerate().map(|(i, q)| self.checked_query(i, *q)).collect::<Result<_>>()?;
+        let mut ws: Vec<Vec<f64>> = qs.iter().map(|q| corr_vec(&m.points, *q, m.beta_m)).collect();
+        m.chol.solve_lower_many_in_place(&mut ws);
+        Ok(qs
+            .iter()
+            .zip(hs)
+            .zip(ws)
+            .map(|((q, h), w)| {
+                let acc = m.acc_of(&w);
+                let (mean_db, var_db2) = Self::mean_var(m, est, h, &acc);
+                let z = if est { m.theta_z([h[0] - acc[2], h[1] - acc[3]]) } else { [0.0; 2] };
+                PointBelief { point: *q, mean_db, var_db2, w, z }
+            })
+            .collect())
+    }
+
+    /// The posterior covariance C_k(a, b) [dB^2] of the noise-free field between two points of
+    /// [`point_beliefs`](Self::point_beliefs) of this state, O(k).
+    pub fn posterior_cov(&self, a: &PointBelief, b: &PointBelief) -> f64 {
+        let Ok(m) = self.model() else { return f64::NAN };
+        let z = a.z[0] * b.z[0] + a.z[1] * b.z[1];
+        m.alpha_db2 * (corr(a.point, b.point, m.beta_m) - dot(&a.w, &b.w) + z)
+    }
+
+    /// The variance [dB^2] at `q` after measuring the channel at each point of `path` in turn
+    /// (with the predictor's nugget; beta and alpha held): `C(q, q) - c^T (C_PP + noise I)^-1 c`
+    /// with the posterior covariances of [`posterior_cov`](Self::posterior_cov). Kriging
+    /// variances do not depend on the measured values, so this is exact: it equals the
+    /// variance after `add`ing the path with any values. A path point whose variance given the
+    /// earlier ones is already 0 (measured, no nugget) adds nothing and is skipped.
+    /// O(n^2 k + n^3) for a path of n points.
+    pub fn variance_after_path(&self, q: &PointBelief, path: &[&PointBelief]) -> f64 {
+        let Ok(m) = self.model() else { return f64::NAN };
+        let noise = m.tau * m.alpha_db2;
+        // Rows of the Cholesky factor of C_PP + noise I over the accepted path points.
+        let mut kept: Vec<&PointBelief> = Vec::with_capacity(path.len());
+        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(path.len());
+        let solve = |rows: &[Vec<f64>], c: &mut [f64]| {
+            for (i, row) in rows.iter().enumerate() {
+                let s: f64 = row[..i].iter().zip(&c[..i]).map(|(l, x)| l * x).sum();
+                c[i] = (c[i] - s) / row[i];
+            }
+        };
+        for p in path {
+            let mut c: Vec<f64> = kept.iter().map(|k| self.posterior_cov(k, p)).collect();
+            solve(&rows, &mut c);
+            let d2 = p.var_db2 + noise - c.iter().map(|x| x * x).sum::<f64>();
+            if d2 > 1e-10 * m.alpha_db2 {
+                c.push(d2.sqrt());
+                rows.push(c);
+                kept.push(p);
+            }
+        }
+        let mut c: Vec<f64> = kept.iter().map(|k| self.posterior_cov(k, q)).collect();
+        solve(&rows, &mut c);
+        (q.var_db2 - c.iter().map(|x| x * x).sum::<f64>()).max(0.0)
+    }
+}
+
 multiversion! {
     /// `ChannelPredictor::mean_var` of every cell (h, acc) into `mean`, `var`.
     fn fill_maps(m: &Model, estimated: bool, h: &[[f64; 2]], acc: &[[f64; 4]], mean: &mut [f64], var: &mut [f64]) {

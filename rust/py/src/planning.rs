@@ -46,6 +46,7 @@ fn with_context<T>(
     target: Option<Vec2<'_>>,
     threshold_db: Option<f64>,
     sensing: Option<&PySensingModel>,
+    at_cell_centres: bool,
     f: impl FnOnce(&PlanContext<'_>) -> PyResult<T>,
 ) -> PyResult<T> {
     let target_pred = target.as_ref().map(|t| vec2("target", t)).transpose()?;
@@ -57,17 +58,21 @@ fn with_context<T>(
         target_pred,
         sensing: &sensing,
         threshold_db: threshold_db.unwrap_or(planning::DEFAULT_THRESHOLD_DB),
+        cells: at_cell_centres.then_some(&workspace.inner),
+        target_a: None,
     };
     f(&ctx)
 }
 
 /// One greedy planner decision: the control `u` `(2,)` [m], `||u|| <= u_max`, maximising
 /// `objective` (`"chnl"`, `"tgt"`, `"tot"`, `"unaware"`, `"chnl_optimal"`) at `robot + u`
-/// in the free space, and the objective's normalised value there.
+/// in the free space, and the objective's normalised value there. `at_cell_centres`: read
+/// the belief at the centre of the workspace cell containing each position (where a per-cell
+/// truth decides reception), not at the position.
 #[pyfunction]
 #[pyo3(signature = (
     workspace, predictor, robot, objective, u_max, target = None, threshold_db = None, gamma = None,
-    sensing = None, n_headings = None, n_radii = None, refine = true
+    sensing = None, n_headings = None, n_radii = None, refine = true, at_cell_centres = false
 ))]
 fn plan_step<'py>(
     py: Python<'py>,
@@ -83,22 +88,31 @@ fn plan_step<'py>(
     n_headings: Option<i64>,
     n_radii: Option<i64>,
     refine: bool,
+    at_cell_centres: bool,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
     let objective = core(Objective::from_name(objective, gamma))?;
     let cfg = config(u_max, n_headings, n_radii, refine)?;
     let robot = vec2("robot", &robot)?;
-    let plan = with_context(&workspace, &predictor, robot, target, threshold_db, sensing.as_deref(), |ctx| {
-        core(py.detach(|| planning::plan(ctx, objective, &cfg)))
-    })?;
+    let plan = with_context(
+        &workspace,
+        &predictor,
+        robot,
+        target,
+        threshold_db,
+        sensing.as_deref(),
+        at_cell_centres,
+        |ctx| core(py.detach(|| planning::plan(ctx, objective, &cfg))),
+    )?;
     Ok((convert::to_py1(py, plan.u.to_vec()), plan.value))
 }
 
 /// The objective at each row of `points` `(m, 2)` [m], `(m,)` float64: normalised (what
-/// `plan_step` maximises) or, with `raw=True`, in the paper's units.
+/// `plan_step` maximises) or, with `raw=True`, in the paper's units; `at_cell_centres` as
+/// for `plan_step`.
 #[pyfunction]
 #[pyo3(signature = (
     workspace, predictor, points, objective, target = None, threshold_db = None, gamma = None, sensing = None,
-    raw = false
+    raw = false, at_cell_centres = false
 ))]
 fn objective_values<'py>(
     py: Python<'py>,
@@ -111,13 +125,14 @@ fn objective_values<'py>(
     gamma: Option<f64>,
     sensing: Option<PyRef<'py, PySensingModel>>,
     raw: bool,
+    at_cell_centres: bool,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let objective = core(Objective::from_name(objective, gamma))?;
     let pts = convert::points("points", &points)?;
-    let values =
-        with_context(&workspace, &predictor, [f64::NAN; 2], target, threshold_db, sensing.as_deref(), |ctx| {
-            core(py.detach(|| planning::objective_values(ctx, objective, &pts)))
-        })?;
+    let (t, s) = (threshold_db, sensing.as_deref());
+    let values = with_context(&workspace, &predictor, [f64::NAN; 2], target, t, s, at_cell_centres, |ctx| {
+        core(py.detach(|| planning::objective_values(ctx, objective, &pts)))
+    })?;
     Ok(convert::to_py1(py, values.iter().map(|v| if raw { v.raw } else { v.normalized }).collect()))
 }
 

@@ -1,7 +1,8 @@
 //! Bindings of `commaware_core::sim`: `Scenario`, `Sim`, `BatchSim` (conversion only).
 
+use commaware_core::planning::HorizonConfig;
 use commaware_core::sim::{
-    Action, ActionType, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Value,
+    Action, ActionType, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Task, Value,
 };
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -211,6 +212,12 @@ fn obs_dict<'py>(py: Python<'py>, obs: &[&Observation], shapes: &ObsShapes) -> P
         let target: Vec<f32> = obs.iter().flat_map(|o| o.target.unwrap_or_default()).collect();
         d.set_item("target", f32_array(py, with(&[TARGET_LEN]), target)?)?;
     }
+    let time: Vec<f32> = obs.iter().flat_map(|o| o.time).collect();
+    d.set_item("time", f32_array(py, with(&[1]), time)?)?;
+    if shapes.gamma {
+        let gamma: Vec<f32> = obs.iter().flat_map(|o| o.gamma.unwrap_or_default()).collect();
+        d.set_item("gamma", f32_array(py, with(&[1]), gamma)?)?;
+    }
     Ok(d)
 }
 
@@ -256,11 +263,23 @@ fn info_arrays<'py>(py: Python<'py>, infos: &[&Info]) -> PyResult<Bound<'py, PyD
 struct ObsShapes {
     maps: Vec<usize>,
     target: bool,
+    gamma: bool,
     batched: bool,
 }
 
 fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
-    ObsShapes { maps: vec![N_MAPS, s.map_shape.0, s.map_shape.1], target: s.task.has_target(), batched }
+    ObsShapes {
+        maps: vec![N_MAPS, s.map_shape.0, s.map_shape.1],
+        target: s.task.has_target(),
+        gamma: s.task == Task::CommAware,
+        batched,
+    }
+}
+
+/// The receding-horizon options of `planner_action` (`horizon = 1`: the greedy planner).
+fn horizon(horizon: i64, beam_width: i64) -> PyResult<HorizonConfig> {
+    let n = |name: &str, v: i64| usize::try_from(v).map_err(|_| invalid(name, format!("must be >= 1, got {v}")));
+    core(HorizonConfig { horizon: n("horizon", horizon)?, beam_width: n("beam_width", beam_width)? }.validated())
 }
 
 fn bounds_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> {
@@ -372,11 +391,20 @@ impl PySim {
         bounds_dict(py, &self.inner)
     }
 
-    /// The greedy planner's action (from the robot's belief only), in the action space.
-    #[pyo3(signature = (objective, gamma = None))]
-    fn planner_action<'py>(&self, py: Python<'py>, objective: &str, gamma: Option<f64>) -> PyResult<Bound<'py, PyAny>> {
+    /// The planner's action (from the robot's belief only), in the action space: greedy, or
+    /// receding-horizon with `horizon > 1`.
+    #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 8))]
+    fn planner_action<'py>(
+        &self,
+        py: Python<'py>,
+        objective: &str,
+        gamma: Option<f64>,
+        horizon: i64,
+        beam_width: i64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let hz = self::horizon(horizon, beam_width)?;
         let sim = &self.inner;
-        let a = core(py.detach(|| sim.planner_action(objective, gamma)))?;
+        let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
         action_to_py(py, a)
     }
 
@@ -474,17 +502,20 @@ impl PyBatchSim {
         bounds_dict(py, core(self.inner.sim(0))?)
     }
 
-    /// The greedy planner's action of sub-env `index`.
-    #[pyo3(signature = (index, objective, gamma = None))]
+    /// The planner's action of sub-env `index` (as `Sim.planner_action`).
+    #[pyo3(signature = (index, objective, gamma = None, horizon = 1, beam_width = 8))]
     fn planner_action<'py>(
         &self,
         py: Python<'py>,
         index: usize,
         objective: &str,
         gamma: Option<f64>,
+        horizon: i64,
+        beam_width: i64,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let hz = self::horizon(horizon, beam_width)?;
         let sim = core(self.inner.sim(index))?;
-        let a = core(py.detach(|| sim.planner_action(objective, gamma)))?;
+        let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
         action_to_py(py, a)
     }
 

@@ -529,3 +529,36 @@ fn estimated_beta_is_the_profile_likelihood_estimate_held_until_refit() {
         assert_eq!(p.beta_m(), estimate_beta_ml(&pts, &y, BS, noise).unwrap());
     }
 }
+
+#[test]
+fn variance_after_path_equals_adding_the_path_with_any_values() {
+    // Kriging variances do not depend on the measured values: conditioning on a path by the
+    // posterior covariances equals adding it (values drawn at random), theta given or
+    // estimated, with and without a nugget; a measured point and a repeated one add nothing.
+    let (pts, y) = data(5, 25);
+    for (theta, noise) in [(None, 0.0), (Some([-12.89, 3.0]), 0.0), (None, 0.7), (Some([-12.89, 3.0]), 0.3)] {
+        let mut p = ChannelPredictor::new(config(theta, Some(4.0), 6.0, noise)).unwrap();
+        p.fit(&pts, &y).unwrap();
+        let path = [[3.3, 4.1], [5.2, 4.9], pts[3], [7.7, 6.1], [5.2, 4.9]];
+        let q = [6.4, 5.5];
+        let beliefs = p.point_beliefs(&path).unwrap();
+        let qb = &p.point_beliefs(&[q]).unwrap()[0];
+        let (m0, v0) = p.predict(q).unwrap();
+        assert_eq!((qb.mean_db, qb.var_db2), (m0, v0));
+        let mut rng = crate::rng::stream(9, crate::rng::Stream::Sensing);
+        let mut added = p.clone();
+        for (i, x) in path.iter().enumerate() {
+            let refs: Vec<&PointBelief> = beliefs[..=i].iter().collect();
+            let after = p.variance_after_path(qb, &refs);
+            // The env never re-adds a measured cell; a nugget makes a repeat informative.
+            if noise > 0.0 || !added.measurements().0.contains(x) {
+                added.add(*x, -60.0 + rng.random_range(-10.0..10.0)).unwrap();
+            }
+            let truth = added.predict(q).unwrap().1;
+            assert_relative_eq!(after, truth, max_relative = 1e-9, epsilon = 1e-12);
+        }
+        // Cross-covariance is symmetric and its diagonal is the variance.
+        assert_relative_eq!(p.posterior_cov(&beliefs[0], &beliefs[1]), p.posterior_cov(&beliefs[1], &beliefs[0]));
+        assert_relative_eq!(p.posterior_cov(qb, qb), v0, max_relative = 1e-12);
+    }
+}

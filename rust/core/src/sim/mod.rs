@@ -10,6 +10,10 @@
 //! 2. Before measuring, the robot's belief gives the objectives of the decision at q': the
 //!    predicted mean and variance (Eq. 7, 10/11), the connection probability
 //!    Q((T - mean) / std) and J_tgt = Prob{connected} tr(Lambda^-1(q', x^(t+1|t))) (Eq. 19).
+//!    The belief is read where the truth is: at the centre c(q') of the truth cell containing
+//!    q' (the point whose SNR decides reception and where the measurement is stored), so a
+//!    measured cell is known exactly (no nugget) and its P(connected) is 0 or 1; the sensing
+//!    term uses q' itself. The planners read it at the same points (`PlanContext::cells`).
 //! 3. The robot measures the TRUE channel at q'. The truth is one value per truth cell (the
 //!    multipath term is drawn per cell), so the measurement is recorded at the centre of the
 //!    truth cell containing q'; re-measuring a cell would repeat the identical value, which
@@ -43,7 +47,7 @@ use std::sync::Arc;
 use crate::channel::{ChannelMap, ChannelSimulator, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, Workspace, dist};
-use crate::planning::{self, Objective, PlanContext, PlannerConfig};
+use crate::planning::{self, HorizonConfig, Objective, PlanContext, PlannerConfig};
 use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above, probability_above_f32_into};
 use crate::rng::{Stream, stream};
 use crate::simd::multiversion;
@@ -62,8 +66,12 @@ pub const STD_CLIP: f32 = 10.0;
 pub const TARGET_POS_CLIP: f32 = 3.0;
 /// Upper bound of the target standard deviations divided by the half extent of W.
 pub const TARGET_STD_CLIP: f32 = 3.0;
-/// Length of the target vector: x^(t+1|t) (2), std (2), correlation (1).
-pub const TARGET_LEN: usize = 5;
+/// Bound of the target estimate relative to the robot, (x^(t+1|t) - q) / half extent of W.
+pub const TARGET_REL_CLIP: f32 = 4.0;
+/// Length of the target vector: x^(t+1|t) (2), std (2), correlation (1), x^(t+1|t) - q (2).
+pub const TARGET_LEN: usize = 7;
+/// Upper bound of the `gamma` entry (comm-aware): gamma(t) clipped to [0, GAMMA_CLIP].
+pub const GAMMA_CLIP: f32 = 10.0;
 
 /// An action in the environment's action space.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,8 +89,13 @@ pub struct Observation {
     pub maps: Vec<f32>,
     /// Robot position normalised to [-1, 1] per axis.
     pub robot: [f32; 2],
-    /// Target estimate (tracking tasks): x^(t+1|t) normalised, std / half extent, correlation.
+    /// Target estimate (tracking tasks): x^(t+1|t) normalised, std / half extent, correlation,
+    /// and x^(t+1|t) - q divided by the half extent of W (per axis).
     pub target: Option<[f32; TARGET_LEN]>,
+    /// The elapsed fraction of the episode, t / max_episode_steps, clipped to [0, 1].
+    pub time: [f32; 1],
+    /// gamma(t) of J_tot (comm-aware only), clipped to [0, GAMMA_CLIP].
+    pub gamma: Option<[f32; 1]>,
 }
 
 /// Shape and bounds of one observation entry.
@@ -109,7 +122,8 @@ pub struct Info {
     pub expected_innovation: f64,
     /// tr I_x(t+1) = lambda(t+1) tr(Lambda^-1(q', x(t+1))) [m^-2]; 0 at reset.
     pub realized_innovation: f64,
-    /// Predicted connection probability at the robot's new position (before measuring it).
+    /// Predicted connection probability Q((T - mean) / std) at the centre of the truth cell of
+    /// the robot's new position, before measuring it (0 or 1 in a measured cell without nugget).
     pub p_connect: f64,
     /// ANMSE (Sec. II-C) over the free belief cells: sum sigma^2(q) / sum Y_dB(q)^2, with the
     /// predictor's variance sigma^2 (Eq. 10/11) and the true SNR.
@@ -390,8 +404,9 @@ impl Sim {
         let truth_on_belief = truth.at_points("belief grid", &self.belief_points)?;
         let truth_sq_sum =
             truth_on_belief.iter().zip(&self.free_belief).filter(|(_, f)| **f).map(|(y, _)| y * y).sum::<f64>();
-        let received = snr[self.truth_cell(robot)] >= s.threshold_db;
-        let (mean, var) = predictor.predict(robot)?;
+        let robot_cell = self.truth_cell(robot);
+        let received = snr[robot_cell] >= s.threshold_db;
+        let (mean, var) = predictor.predict(self.truth_ws.cell_center(robot_cell))?;
         let p_connect = probability_above(mean, var, s.threshold_db);
         self.ep = Some(Episode {
             truth,
@@ -489,14 +504,15 @@ impl Sim {
         let gamma = s.gamma_schedule()?.gamma(ep.t);
         let (avg_before, mse_before) = (ep.avg_var_db2, ep.mse_db2);
 
-        // The decision's objectives from the belief before measuring q', then the measurement
-        // of the true channel at q' (its truth cell; a cell already measured is not re-added).
+        // The decision's objectives from the belief before measuring, read at the centre c of
+        // q''s truth cell, then the measurement of the true channel there (a cell already
+        // measured is not re-added).
         let cell = self.truth_cell(q_next);
         let c = self.truth_ws.cell_center(cell);
         let ep = self.ep.as_mut().expect("checked above");
         let y = ep.truth.snr_db()[cell];
         let new_cell = !ep.measured_truth[cell];
-        let (mean, var) = ep.predictor.predict_then_add(q_next, new_cell.then_some((c, y)))?;
+        let (mean, var) = ep.predictor.predict_then_add(c, new_cell.then_some((c, y)))?;
         let p_connect = probability_above(mean, var, s.threshold_db);
         let expected_innovation = p_connect * self.sensing.info_trace(q_next, x_pred);
         if new_cell {
@@ -601,9 +617,17 @@ impl Sim {
                 clip(sx / (0.5 * (x1 - x0)), 0.0, TARGET_STD_CLIP),
                 clip(sy / (0.5 * (y1 - y0)), 0.0, TARGET_STD_CLIP),
                 clip(corr, -1.0, 1.0),
+                clip(2.0 * (x[0] - ep.robot[0]) / (x1 - x0), -TARGET_REL_CLIP, TARGET_REL_CLIP),
+                clip(2.0 * (x[1] - ep.robot[1]) / (y1 - y0), -TARGET_REL_CLIP, TARGET_REL_CLIP),
             ]
         });
-        Ok((Observation { maps, robot, target }, stats))
+        let time = [clip(ep.t as f64 / s.max_episode_steps as f64, 0.0, 1.0)];
+        let gamma = if s.task == Task::CommAware {
+            Some([clip(s.gamma_schedule()?.gamma(ep.t), 0.0, GAMMA_CLIP)])
+        } else {
+            None
+        };
+        Ok((Observation { maps, robot, target, time, gamma }, stats))
     }
 
     /// The shape and bounds of each observation entry, in the order of the Dict.
@@ -622,9 +646,21 @@ impl Sim {
             out.push(ObsBounds {
                 name: "target",
                 shape: vec![TARGET_LEN],
-                low: vec![-TARGET_POS_CLIP, -TARGET_POS_CLIP, 0.0, 0.0, -1.0],
-                high: vec![TARGET_POS_CLIP, TARGET_POS_CLIP, TARGET_STD_CLIP, TARGET_STD_CLIP, 1.0],
+                low: vec![-TARGET_POS_CLIP, -TARGET_POS_CLIP, 0.0, 0.0, -1.0, -TARGET_REL_CLIP, -TARGET_REL_CLIP],
+                high: vec![
+                    TARGET_POS_CLIP,
+                    TARGET_POS_CLIP,
+                    TARGET_STD_CLIP,
+                    TARGET_STD_CLIP,
+                    1.0,
+                    TARGET_REL_CLIP,
+                    TARGET_REL_CLIP,
+                ],
             });
+        }
+        out.push(ObsBounds { name: "time", shape: vec![1], low: vec![0.0], high: vec![1.0] });
+        if self.scenario.task == Task::CommAware {
+            out.push(ObsBounds { name: "gamma", shape: vec![1], low: vec![0.0], high: vec![GAMMA_CLIP] });
         }
         out
     }
@@ -633,8 +669,15 @@ impl Sim {
     /// predictor and the filter's x^(t+1|t), never the truth), as an action: continuous
     /// u / u_max (clamped to [-1, 1]), discrete the nearest action (ties: the lower index).
     /// `objective` is a `planning::Objective` name; `"tot"` uses `gamma`, or the scenario's
-    /// gamma(t) when `None`.
+    /// gamma(t) when `None`. The belief is read at truth-cell centres (module docs, step 2).
     pub fn planner_action(&self, objective: &str, gamma: Option<f64>) -> Result<Action> {
+        self.planner_action_horizon(objective, gamma, &HorizonConfig { horizon: 1, beam_width: 1 })
+    }
+
+    /// [`Sim::planner_action`] of the receding-horizon planner ([`planning::plan_horizon`]):
+    /// `horizon` steps looked ahead with the target predicted by the scenario's A, a beam of
+    /// `beam_width` paths; horizon 1 is the greedy planner.
+    pub fn planner_action_horizon(&self, objective: &str, gamma: Option<f64>, hz: &HorizonConfig) -> Result<Action> {
         let ep = self.episode()?;
         let s = &self.scenario;
         let gamma = match (objective, gamma) {
@@ -649,8 +692,10 @@ impl Sim {
             target_pred: Some(ep.kf.predict().0),
             sensing: &self.sensing,
             threshold_db: s.threshold_db,
+            cells: Some(&self.truth_ws),
+            target_a: Some(self.scenario.target_matrices().0),
         };
-        let u = planning::plan(&ctx, objective, &self.planner)?.u;
+        let u = planning::plan_horizon(&ctx, objective, &self.planner, hz)?.u;
         Ok(match s.action_type {
             ActionType::Continuous => {
                 Action::Continuous([(u[0] / s.u_max_m).clamp(-1.0, 1.0), (u[1] / s.u_max_m).clamp(-1.0, 1.0)])

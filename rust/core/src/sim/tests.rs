@@ -118,6 +118,8 @@ fn expected_rewards_are_the_planners_normalised_objectives() {
                 target_pred: Some(ep.kf.predict().0),
                 sensing: &sim.sensing,
                 threshold_db: sim.scenario.threshold_db,
+                cells: Some(&sim.truth_ws),
+                target_a: None,
             };
             let obj = Objective::from_name(objective, Some(gamma)).unwrap();
             let want = objective_values(&ctx, obj, &[q_next]).unwrap()[0].normalized;
