@@ -1,0 +1,597 @@
+"""Paired evaluation of policies: runner + statistics + plots; ``python -m baselines.evaluate``.
+
+Runs policies x scenarios x envs x N episodes (seeds ``seed0 .. seed0 + N - 1``, held-out seeds from 10000;
+training uses seeds below 10000) in parallel over processes, then prints one row per (env, scenario,
+policy): mean time-averaged tr P(t|t) [m^2], packet delivery ratio, information delivered [m^-2], final
+ANMSE and episode return, each as mean [95 % percentile bootstrap CI over seeds], and the paired
+difference in mean tr P against a reference policy (``greedy_tot``) with its paired bootstrap CI and the
+fraction of seeds on which the policy's tr P is strictly below the reference's.
+
+Example::
+
+    python -m baselines.evaluate --env commaware/TargetTracking-v0 --scenario paper_tracking \\
+        --policies greedy_tot,greedy_tgt,unaware,random,nonmyopic:horizon=8,beam_width=4 --episodes 100
+
+Outputs (one results folder, ``runs/eval-<timestamp>`` unless ``--out``; every file written atomically):
+
+| file | content |
+|---|---|
+| ``episodes.csv`` | one row per (env, scenario, policy, seed): the scalars of the episode |
+| ``summary.csv`` | the table, with CI bounds as columns |
+| ``steps.csv`` | (``--save-steps``) one row per step of every episode: the traces and positions |
+| ``config.json`` | the run's configuration and package versions |
+| ``trace_p_<env>_<scenario>.png`` | tr P(t|t) against time per policy, mean and 95 % band (envs with a target) |
+| ``anmse_<env>_<scenario>.png`` | ANMSE against time per policy, mean and 95 % band |
+| ``trajectories_<env>_<scenario>.png`` | every policy's path on the first seed over the true SNR map |
+
+Results depend only on the seeds: the worker count, the chunk size and the backend change nothing (each
+episode is ``env.reset(seed=seed)``; see :mod:`baselines.runner`). Workers are started with the
+``spawn`` method (forking after a rayon pool exists can hang the child) and run one rayon thread each
+(``RAYON_NUM_THREADS=1`` unless set; the results do not depend on it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import datetime as _dt
+import math
+import multiprocessing
+import os
+import platform
+import re
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.policies import PolicySpec, parse_policy, parse_value, split_policy_list
+from baselines.results import write_csv, write_figure, write_json
+from baselines.runner import (
+    EVAL_SEED0,
+    Chunk,
+    EpisodeRecord,
+    default_preset,
+    run_chunk,
+    seeds_from,
+    validate_env,
+    validate_scenario,
+)
+from baselines.stats import BOOTSTRAP_SEED, N_RESAMPLES, mean_ci, paired_difference
+
+__all__ = [
+    "DEFAULT_ENVS",
+    "DEFAULT_POLICIES",
+    "METRICS",
+    "ConfigError",
+    "Evaluation",
+    "ScenarioSpec",
+    "evaluate",
+    "format_table",
+    "main",
+    "make_chunks",
+    "run_chunks",
+    "summarize",
+    "write_results",
+]
+
+DEFAULT_ENVS = ("commaware/TargetTracking-v0",)
+DEFAULT_POLICIES = ("greedy_tot", "greedy_tgt", "unaware", "random", "nonmyopic")
+DEFAULT_EPISODES = 20
+
+#: Episode scalars summarised in the table: field -> (column title, unit).
+METRICS: Mapping[str, tuple[str, str]] = {
+    "mean_trace_p": ("tr P", "m^2"),
+    "delivery_ratio": ("PDR", ""),
+    "information": ("info", "m^-2"),
+    "final_anmse": ("ANMSE", ""),
+    "episode_return": ("return", ""),
+}
+
+#: A backend runs chunks and yields each chunk's records (in any order), e.g. Ray tasks over ``run_chunk``.
+Backend = Callable[[Sequence[Chunk]], Iterable[list[EpisodeRecord]]]
+
+
+class ConfigError(ValueError):
+    """A bad evaluation configuration (unknown env id, preset, scenario key, policy or option)."""
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A scenario of an evaluation: a preset (``None``: the env's default) plus overrides, with its label."""
+
+    preset: str | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    label: str | None = None
+
+    def label_for(self, env_id: str) -> str:
+        return self.label or self.preset or default_preset(env_id)
+
+
+@dataclass
+class Evaluation:
+    """The result of :func:`evaluate`: every episode record (sorted), the summary rows, the config, the folder."""
+
+    records: list[EpisodeRecord]
+    summary: list[dict[str, Any]]
+    config: dict[str, Any]
+    out: Path | None = None
+
+    def table(self) -> str:
+        return format_table(self.summary)
+
+
+def _as_scenario(s: str | ScenarioSpec | None, overrides: Mapping[str, Any]) -> ScenarioSpec:
+    if isinstance(s, ScenarioSpec):
+        return ScenarioSpec(s.preset, {**overrides, **s.overrides}, s.label)
+    if s is None or isinstance(s, str):
+        return ScenarioSpec(s, dict(overrides))
+    raise ValueError(f"invalid scenario {s!r}: a preset name or a ScenarioSpec")
+
+
+def make_chunks(
+    envs: Sequence[str],
+    scenarios: Sequence[ScenarioSpec],
+    policies: Sequence[PolicySpec],
+    seeds: Sequence[int],
+    chunk_size: int,
+    world_seeds: Iterable[int] = (),
+) -> list[Chunk]:
+    """The chunks of an evaluation: every (env, scenario, policy) group's seeds cut into ``chunk_size`` pieces."""
+    if chunk_size < 1:
+        raise ValueError(f"invalid chunk_size: a positive integer, got {chunk_size}")
+    keep = frozenset(int(s) for s in world_seeds)
+    seeds = [int(s) for s in seeds]
+    chunks = []
+    for env_id in envs:
+        for sc in scenarios:
+            for spec in policies:
+                for i in range(0, len(seeds), chunk_size):
+                    part = tuple(seeds[i : i + chunk_size])
+                    chunks.append(
+                        Chunk(
+                            env_id=env_id,
+                            policy=spec,
+                            seeds=part,
+                            scenario=sc.preset,
+                            overrides=dict(sc.overrides),
+                            scenario_label=sc.label_for(env_id),
+                            world_seeds=keep & frozenset(part),
+                        )
+                    )
+    return chunks
+
+
+def _init_worker() -> None:
+    # One rayon thread per worker process (the processes are the parallelism); results do not depend on it.
+    for var in ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_chunks(chunks: Sequence[Chunk], workers: int = 1, progress: bool = True) -> list[EpisodeRecord]:
+    """Runs ``chunks`` (in this process for ``workers == 1``, else over a ``spawn`` process pool) with a tqdm
+    bar over episodes; returns every record in the order of the chunks."""
+    return _collect(chunks, _pool_backend(workers), progress)
+
+
+def _pool_backend(workers: int) -> Backend:
+    def backend(chunks: Sequence[Chunk]) -> Iterable[list[EpisodeRecord]]:
+        n = max(1, min(int(workers), len(chunks)))
+        if n == 1:
+            for chunk in chunks:
+                yield run_chunk(chunk)
+            return
+        context = multiprocessing.get_context("spawn")
+        pool = concurrent.futures.ProcessPoolExecutor(max_workers=n, mp_context=context, initializer=_init_worker)
+        try:
+            futures = [pool.submit(run_chunk, chunk) for chunk in chunks]
+            for future in concurrent.futures.as_completed(futures):
+                yield future.result()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    return backend
+
+
+def _collect(chunks: Sequence[Chunk], backend: Backend, progress: bool) -> list[EpisodeRecord]:
+    from tqdm import tqdm
+
+    total = sum(len(c.seeds) for c in chunks)
+    results: list[EpisodeRecord] = []
+    with tqdm(total=total, unit="episode", desc="evaluate", disable=not progress, dynamic_ncols=True) as bar:
+        for records in backend(chunks):
+            results.extend(records)
+            bar.update(len(records))
+    order = {}
+    for c in chunks:
+        label = parse_policy(c.policy).label
+        for s in c.seeds:
+            order.setdefault((c.env_id, c.scenario_label, label, s), len(order))
+    return sorted(results, key=lambda r: order[(r.env_id, r.scenario, r.policy, r.seed)])
+
+
+def _groups(records: Sequence[EpisodeRecord]) -> dict[tuple[str, str], dict[str, list[EpisodeRecord]]]:
+    """(env, scenario) -> policy -> records, in first-seen order."""
+    out: dict[tuple[str, str], dict[str, list[EpisodeRecord]]] = {}
+    for r in records:
+        out.setdefault((r.env_id, r.scenario), {}).setdefault(r.policy, []).append(r)
+    return out
+
+
+def summarize(
+    records: Sequence[EpisodeRecord],
+    reference: str | None = "greedy_tot",
+    n_resamples: int = N_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+) -> list[dict[str, Any]]:
+    """One row per (env, scenario, policy): each metric's mean and 95 % bootstrap CI, and against ``reference``
+    (a policy label) the paired difference in mean tr P (policy - reference, over common seeds) with its
+    paired bootstrap CI and the fraction of seeds on which the policy's tr P is lower. Seedable, reproducible."""
+    rows = []
+    for (env_id, scenario), by_policy in _groups(records).items():
+        ref = {r.seed: r.mean_trace_p for r in by_policy.get(reference or "", [])}
+        for policy, recs in by_policy.items():
+            row: dict[str, Any] = {"env": env_id, "scenario": scenario, "policy": policy, "n_episodes": len(recs)}
+            for metric in METRICS:
+                est = mean_ci([getattr(r, metric) for r in recs], n_resamples=n_resamples, seed=seed)
+                row[metric], row[f"{metric}_ci_low"], row[f"{metric}_ci_high"] = est.mean, est.low, est.high
+            common = sorted(set(ref) & {r.seed for r in recs})
+            mine = {r.seed: r.mean_trace_p for r in recs}
+            row["reference"] = reference if ref else ""
+            row["n_paired"] = len(common)
+            if common:
+                diff, wins = paired_difference(
+                    [mine[s] for s in common], [ref[s] for s in common], n_resamples=n_resamples, seed=seed
+                )
+                row["diff_trace_p"], row["diff_trace_p_ci_low"], row["diff_trace_p_ci_high"] = (
+                    diff.mean,
+                    diff.low,
+                    diff.high,
+                )
+                row["win_fraction"] = wins
+            else:
+                row["diff_trace_p"] = row["diff_trace_p_ci_low"] = row["diff_trace_p_ci_high"] = float("nan")
+                row["win_fraction"] = float("nan")
+            rows.append(row)
+    return rows
+
+
+def _cell(row: Mapping[str, Any], key: str) -> str:
+    value = row[key]
+    if not np.isfinite(value):
+        return "-"
+    return f"{value:.4g} [{row[key + '_ci_low']:.4g}, {row[key + '_ci_high']:.4g}]"
+
+
+def format_table(summary: Sequence[Mapping[str, Any]]) -> str:
+    """The summary as a fixed-width text table (mean [95 % CI] per cell)."""
+    reference = next((r["reference"] for r in summary if r["reference"]), "")
+    header = ["env", "scenario", "policy", "n"]
+    header += [f"{title} [{unit}]" if unit else title for title, unit in METRICS.values()]
+    header += [f"dtr P vs {reference or 'reference'} [m^2]", "wins"]
+    lines = []
+    for r in summary:
+        cells = [str(r["env"]).split("/")[-1], str(r["scenario"]), str(r["policy"]), str(r["n_episodes"])]
+        cells += [_cell(r, m) for m in METRICS]
+        cells += [_cell(r, "diff_trace_p")]
+        cells += ["-" if not np.isfinite(r["win_fraction"]) else f"{r['win_fraction']:.0%} of {r['n_paired']}"]
+        lines.append(cells)
+    widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h) for i, h in enumerate(header)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    out = [fmt.format(*header), "  ".join("-" * w for w in widths)]
+    out += [fmt.format(*line) for line in lines]
+    note = (
+        "mean [95 % bootstrap CI over seeds]; dtr P: paired difference of the mean tr P(t|t) (policy - reference), "
+        "wins: seeds with a lower tr P than the reference"
+    )
+    return "\n".join([*out, note])
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
+
+
+def write_results(
+    out: str | Path,
+    records: Sequence[EpisodeRecord],
+    summary: Sequence[Mapping[str, Any]],
+    config: Mapping[str, Any],
+    *,
+    plots: bool = True,
+    save_steps: bool = False,
+    trajectory_seed: int | None = None,
+    n_resamples: int = N_RESAMPLES,
+    bootstrap_seed: int = BOOTSTRAP_SEED,
+) -> list[Path]:
+    """Writes the results folder (see the module docs); returns the files written."""
+    out = Path(out)
+    written = [write_json(out / "config.json", dict(config))]
+    ids = ["env", "scenario", "policy", "seed"]
+    written.append(
+        write_csv(
+            out / "episodes.csv",
+            ids + list(EpisodeRecord.SCALARS),
+            (
+                [r.env_id, r.scenario, r.policy, r.seed] + [getattr(r, k) for k in EpisodeRecord.SCALARS]
+                for r in records
+            ),
+        )
+    )
+    if summary:
+        written.append(write_csv(out / "summary.csv", list(summary[0]), summary))
+    if save_steps:
+        traces = list(EpisodeRecord.TRACES)
+        header = [*ids, "t", *traces, "robot_x", "robot_y", "target_x", "target_y"]
+
+        def steps() -> Iterable[list[Any]]:
+            for r in records:
+                for t in range(r.n_steps):
+                    target = list(r.target[t + 1]) if len(r.target) else ["", ""]
+                    values = [bool(r.received[t]) if k == "received" else float(getattr(r, k)[t]) for k in traces]
+                    yield [r.env_id, r.scenario, r.policy, r.seed, t + 1, *values, *r.positions[t + 1], *target]
+
+        written.append(write_csv(out / "steps.csv", header, steps()))
+    if plots:
+        written += _write_plots(out, records, trajectory_seed, n_resamples, bootstrap_seed)
+    return written
+
+
+def _write_plots(
+    out: Path, records: Sequence[EpisodeRecord], seed: int | None, n_resamples: int, bootstrap_seed: int
+) -> list[Path]:
+    from baselines.plots import plot_series, plot_trajectories
+
+    written = []
+    for (env_id, scenario), by_policy in _groups(records).items():
+        name = f"{_slug(env_id.split('/')[-1])}_{_slug(scenario)}"
+        where = f"{env_id.split('/')[-1]}, {scenario}"
+        has_target = any(len(r.target) for recs in by_policy.values() for r in recs)
+        keys = ["trace_p", "anmse"] if has_target else ["anmse"]
+        for key in keys:
+            n = max(len(recs) for recs in by_policy.values())
+            what = "tr P(t|t)" if key == "trace_p" else "ANMSE"
+            fig = plot_series(
+                by_policy,
+                key,
+                f"{where}: {what}, mean and 95 % bootstrap band over {n} seeds",
+                n_resamples=n_resamples,
+                seed=bootstrap_seed,
+            )
+            written.append(write_figure(out / f"{key}_{name}.png", fig))
+        chosen = {}
+        for policy, recs in by_policy.items():
+            pick = [r for r in recs if (r.seed == seed if seed is not None else r.world is not None)]
+            if pick:
+                chosen[policy] = pick[0]
+        if chosen and any(r.world is not None for r in chosen.values()):
+            s = next(iter(chosen.values())).seed
+            fig = plot_trajectories(chosen, f"{where}: paths on seed {s}")
+            written.append(write_figure(out / f"trajectories_{name}.png", fig))
+    return written
+
+
+def _versions() -> dict[str, str]:
+    import commaware
+    import gymnasium
+
+    return {
+        "python": platform.python_version(),
+        "commaware": commaware.__version__,
+        "numpy": np.__version__,
+        "gymnasium": gymnasium.__version__,
+    }
+
+
+def _validate(
+    envs: Sequence[str] | str,
+    scenarios: Sequence[str | ScenarioSpec | None] | str | None,
+    policies: Sequence[str | Mapping[str, Any] | PolicySpec] | str,
+    overrides: Mapping[str, Any] | None,
+    episodes: int,
+) -> tuple[list[str], list[ScenarioSpec], list[PolicySpec]]:
+    env_ids = [e.strip() for e in envs.split(",")] if isinstance(envs, str) else list(envs)
+    for env_id in env_ids:
+        validate_env(env_id)
+    if scenarios is None or isinstance(scenarios, str):
+        scenarios = [None] if scenarios is None else [s.strip() for s in scenarios.split(",")]
+    specs_sc = [_as_scenario(s, overrides or {}) for s in scenarios]
+    for sc in specs_sc:
+        validate_scenario(sc.preset, sc.overrides)
+    if isinstance(policies, str):
+        policies = split_policy_list(policies)
+    specs = [parse_policy(p) for p in policies]
+    if not env_ids or not specs_sc or not specs:
+        raise ValueError("nothing to evaluate: give at least one env, scenario and policy")
+    labels = [s.label for s in specs]
+    duplicates = sorted({label for label in labels if labels.count(label) > 1})
+    if duplicates:
+        raise ValueError(f"duplicate policies: {', '.join(duplicates)}")
+    for env_id in env_ids:
+        sc_labels = [sc.label_for(env_id) for sc in specs_sc]
+        if len(set(sc_labels)) != len(sc_labels):
+            raise ValueError(f"duplicate scenarios for {env_id}: {sc_labels} (give ScenarioSpec labels)")
+    if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"invalid episodes: a positive integer, got {episodes}")
+    return env_ids, specs_sc, specs
+
+
+def evaluate(
+    envs: Sequence[str] | str = DEFAULT_ENVS,
+    scenarios: Sequence[str | ScenarioSpec | None] | str | None = None,
+    policies: Sequence[str | Mapping[str, Any] | PolicySpec] | str = DEFAULT_POLICIES,
+    episodes: int = DEFAULT_EPISODES,
+    seed0: int = EVAL_SEED0,
+    workers: int | None = None,
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    chunk_size: int | None = None,
+    out: str | Path | None = None,
+    reference: str | None = "greedy_tot",
+    progress: bool = True,
+    plots: bool = True,
+    save_steps: bool = False,
+    n_resamples: int = N_RESAMPLES,
+    bootstrap_seed: int = BOOTSTRAP_SEED,
+    backend: Backend | None = None,
+) -> Evaluation:
+    """Evaluates ``policies`` on ``envs`` x ``scenarios``, ``episodes`` paired seeds from ``seed0``.
+
+    Args:
+        envs: commaware env ids (a comma-separated string works too).
+        scenarios: preset names or :class:`ScenarioSpec` s; ``None`` (or a ``None`` entry): each env's default.
+        policies: policy specs (:mod:`baselines.policies`); labels must be distinct.
+        episodes: episodes per (env, scenario, policy); the seeds are ``seed0 .. seed0 + episodes - 1``.
+        seed0: first seed (held-out evaluation seeds start at 10000; training uses seeds below).
+        workers: processes (``None``: ``os.cpu_count()``); results do not depend on it.
+        overrides: scenario keys applied to every scenario (a ScenarioSpec's own overrides win).
+        chunk_size: episodes per task (``None``: a few tasks per worker); results do not depend on it.
+        out: results folder; ``None`` writes nothing.
+        reference: the policy label the paired tr P differences are taken against.
+        progress: show a tqdm bar over episodes.
+        plots: write the PNGs (with ``out``).
+        save_steps: write ``steps.csv`` (with ``out``).
+        n_resamples, bootstrap_seed: the bootstrap's resamples and generator seed.
+        backend: runs the chunks instead of the local process pool (e.g. as Ray tasks over ``run_chunk``).
+
+    Raises:
+        ConfigError: (a ValueError) an unknown env id, preset, scenario key, policy or option (the message names
+            it), or a bad count.
+        FileNotFoundError: a missing ``sb3:`` checkpoint (the message names the path).
+    """
+    try:
+        env_ids, specs_sc, specs = _validate(envs, scenarios, policies, overrides, episodes)
+    except ValueError as e:
+        raise ConfigError(str(e)) from e
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ConfigError(f"invalid workers: a positive integer, got {workers}")
+    seeds = list(seeds_from(seed0, episodes))
+    groups = len(env_ids) * len(specs_sc) * len(specs)
+    if chunk_size is None:
+        chunk_size = max(1, min(16, len(seeds), math.ceil(groups * len(seeds) / (4 * workers))))
+    if int(chunk_size) < 1:
+        raise ConfigError(f"invalid chunk_size: a positive integer, got {chunk_size}")
+    chunks = make_chunks(env_ids, specs_sc, specs, seeds, int(chunk_size), world_seeds=seeds[:1])
+    started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    records = _collect(chunks, backend or _pool_backend(workers), progress)
+    summary = summarize(records, reference, n_resamples, bootstrap_seed)
+    config = {
+        "envs": env_ids,
+        "scenarios": [
+            {"label": [sc.label_for(e) for e in env_ids], "preset": sc.preset, "overrides": dict(sc.overrides)}
+            for sc in specs_sc
+        ],
+        "policies": [{"label": s.label, "name": s.name, "options": dict(s.options)} for s in specs],
+        "episodes": int(episodes),
+        "seed0": int(seed0),
+        "workers": workers,
+        "chunk_size": int(chunk_size),
+        "reference": reference,
+        "n_resamples": n_resamples,
+        "bootstrap_seed": bootstrap_seed,
+        "started": started,
+        "finished": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "versions": _versions(),
+    }
+    result = Evaluation(records, summary, config)
+    if out is not None:
+        result.out = Path(out)
+        write_results(
+            out,
+            records,
+            summary,
+            config,
+            plots=plots,
+            save_steps=save_steps,
+            trajectory_seed=seeds[0],
+            n_resamples=n_resamples,
+            bootstrap_seed=bootstrap_seed,
+        )
+    return result
+
+
+def _parse_set(items: Sequence[str]) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ConfigError(f"invalid --set {item!r}: expected key=value")
+        out[key.strip()] = parse_value(value)
+    return out
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m baselines.evaluate",
+        description="Paired evaluation of baseline and learned policies on commaware envs (seeds from 10000).",
+    )
+    p.add_argument("--env", action="append", help=f"env id, repeatable or a comma list (default {DEFAULT_ENVS[0]})")
+    p.add_argument("--scenario", action="append", help="preset name, repeatable or a comma list (default: the env's)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override for every scenario"
+    )
+    p.add_argument(
+        "--policies",
+        action="append",
+        help=f"comma list of policy specs, repeatable (default {','.join(DEFAULT_POLICIES)}); "
+        "options as nonmyopic:horizon=8,beam_width=4; sb3:[algo:]path.zip",
+    )
+    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per policy and scenario")
+    p.add_argument("--seed0", type=int, default=EVAL_SEED0, help="first seed (training uses seeds < 10000)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: os.cpu_count())")
+    p.add_argument("--chunk-size", type=int, default=None, help="episodes per task")
+    p.add_argument("--out", type=Path, default=None, help="results folder (default runs/eval-<timestamp>)")
+    p.add_argument("--reference", default="greedy_tot", help="policy the paired differences are taken against")
+    p.add_argument("--resamples", type=int, default=N_RESAMPLES, help="bootstrap resamples")
+    p.add_argument("--bootstrap-seed", type=int, default=BOOTSTRAP_SEED, help="seed of the bootstrap")
+    p.add_argument("--save-steps", action="store_true", help="also write steps.csv (every step of every episode)")
+    p.add_argument("--no-plots", action="store_true", help="write no PNGs")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _comma_list(values: Sequence[str] | None) -> list[str] | None:
+    if not values:
+        return None
+    return [v.strip() for value in values for v in value.split(",") if v.strip()]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The CLI; returns the exit status (2 for a bad configuration)."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    out = args.out or Path("runs") / f"eval-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    policies = (
+        [spec for value in args.policies for spec in split_policy_list(value)] if args.policies else DEFAULT_POLICIES
+    )
+    try:
+        result = evaluate(
+            envs=_comma_list(args.env) or DEFAULT_ENVS,
+            scenarios=_comma_list(args.scenario),
+            policies=policies,
+            episodes=args.episodes,
+            seed0=args.seed0,
+            workers=args.workers,
+            overrides=_parse_set(args.set),
+            chunk_size=args.chunk_size,
+            out=out,
+            reference=args.reference,
+            progress=not args.quiet,
+            plots=not args.no_plots,
+            save_steps=args.save_steps,
+            n_resamples=args.resamples,
+            bootstrap_seed=args.bootstrap_seed,
+        )
+    except (ConfigError, FileNotFoundError) as e:
+        print(f"{parser.prog}: error: {e}", file=sys.stderr)
+        return 2
+    print(result.table())
+    print(f"results in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,447 @@
+"""Baseline policies with stable-baselines3's ``predict`` interface, and their registry.
+
+Every policy has ``predict(observation, state=None, episode_start=None, deterministic=True) -> (actions, state)``
+and works on a single env (one observation, one action) and on the native vector env of
+``gymnasium.make_vec(id, num_envs=n, vectorization_mode="vector_entry_point")`` (a batch in, a batch out).
+``reset(seed)`` is called by the episode runner at the start of each episode with the episode's seed.
+
+| spec | policy |
+|---|---|
+| ``greedy_tgt`` | greedy planner, J_tgt (Eq. 19-20) |
+| ``greedy_chnl`` | greedy planner, J_chnl (Eq. 12-13) |
+| ``greedy_tot`` | greedy planner, J_tot = J_tgt + gamma(t) J_chnl (Eq. 21) with the scenario's gamma schedule |
+| ``chnl_optimal`` | the next position minimising the averaged variance after one more measurement |
+| ``unaware`` | communication-unaware planner (sensing quality alone) |
+| ``random`` | uniform over the action space, seeded from the episode seed |
+| ``nonmyopic`` | receding-horizon beam search; ``horizon`` (6), ``beam_width`` (8), ``objective``, ``gamma`` |
+| ``sb3:[algo:]path.zip`` | an SB3 checkpoint (``ppo`` default), with ``vecnormalize.pkl`` beside it if present |
+
+The planner policies are bound to their env: they read the robot's belief in Rust
+(``env.unwrapped.planner_action`` / ``venv.planner_actions``), never the observation, so they do not depend on
+the observation layout. Options follow the name: ``nonmyopic:horizon=8,beam_width=4``,
+``greedy_tot:gamma=0.5``, or a mapping ``{"name": "nonmyopic", "horizon": 8}``.
+"""
+
+from __future__ import annotations
+
+import abc
+import ast
+import copy
+import pickle
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "NONMYOPIC_DEFAULTS",
+    "OBJECTIVES",
+    "POLICY_NAMES",
+    "PlannerPolicy",
+    "Policy",
+    "PolicySpec",
+    "RandomPolicy",
+    "SB3Policy",
+    "make_policy",
+    "parse_policy",
+    "parse_value",
+    "split_policy_list",
+]
+
+#: The planner objectives of ``planner_action`` (ARCHITECTURE.md sec. 5).
+OBJECTIVES = ("tgt", "chnl", "tot", "unaware", "chnl_optimal")
+
+#: Greedy planner policies: name -> objective.
+_GREEDY = {
+    "greedy_tgt": "tgt",
+    "greedy_chnl": "chnl",
+    "greedy_tot": "tot",
+    "chnl_optimal": "chnl_optimal",
+    "unaware": "unaware",
+}
+
+#: Default objective of the non-myopic planner, by the env's task.
+_TASK_OBJECTIVE = {"target_tracking": "tgt", "comm_aware": "tot", "channel_learning": "chnl"}
+
+#: Default options of ``nonmyopic``.
+NONMYOPIC_DEFAULTS: Mapping[str, int] = {"horizon": 6, "beam_width": 8}
+
+#: Every policy name ``make_policy`` knows.
+POLICY_NAMES = (*_GREEDY, "random", "nonmyopic", "sb3")
+
+#: Options each policy accepts.
+_OPTIONS: dict[str, tuple[str, ...]] = {
+    **{name: () for name in _GREEDY},
+    "greedy_tot": ("gamma",),
+    "random": (),
+    "nonmyopic": ("objective", "gamma", "horizon", "beam_width"),
+    "sb3": ("algo", "path"),
+}
+
+#: stable-baselines3 algorithms by lower-case name (sb3_contrib's, when installed, are added on use).
+_SB3_CLASSES = {
+    "a2c": "A2C",
+    "ddpg": "DDPG",
+    "dqn": "DQN",
+    "ppo": "PPO",
+    "sac": "SAC",
+    "td3": "TD3",
+    "ars": "ARS",
+    "crossq": "CrossQ",
+    "maskableppo": "MaskablePPO",
+    "qrdqn": "QRDQN",
+    "recurrentppo": "RecurrentPPO",
+    "tqc": "TQC",
+    "trpo": "TRPO",
+}
+_SB3_ALGOS = ("a2c", "ddpg", "dqn", "ppo", "sac", "td3")
+_SB3_CONTRIB_ALGOS = ("ars", "crossq", "maskableppo", "qrdqn", "recurrentppo", "tqc", "trpo")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A parsed, validated policy spec: ``name`` plus ``options``; ``label`` names it in tables and files."""
+
+    name: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+    label: str = ""
+
+
+def parse_value(text: str) -> Any:
+    """An option value: a Python literal (``8``, ``0.5``, ``None``, ``(1, 2)``) or else the string itself."""
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if lowered in ("none", "null"):
+        return None
+    try:
+        return ast.literal_eval(text.strip())
+    except (ValueError, SyntaxError):
+        return text.strip()
+
+
+def split_policy_list(text: str) -> list[str]:
+    """Splits ``"greedy_tot,nonmyopic:horizon=8,beam_width=4,random"`` into specs.
+
+    A comma-separated piece of the form ``key=value`` (no ``:`` before the ``=``) continues the options of
+    the spec before it; every other piece starts a new spec.
+    """
+    specs: list[str] = []
+    for piece in (p.strip() for p in text.split(",")):
+        if not piece:
+            continue
+        head = piece.split("=", 1)[0]
+        if "=" in piece and ":" not in head and specs and ":" in specs[-1]:
+            specs[-1] += "," + piece
+        else:
+            specs.append(piece)
+    return specs
+
+
+def _sb3_algos() -> tuple[str, ...]:
+    return _SB3_ALGOS + _SB3_CONTRIB_ALGOS
+
+
+def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
+    """Parses and validates a policy spec (no env needed; a missing checkpoint is found here).
+
+    Raises:
+        ValueError: unknown policy (the message lists the valid names), unknown option or bad option value.
+        FileNotFoundError: an ``sb3:`` checkpoint that does not exist (the message names the path).
+    """
+    if isinstance(spec, PolicySpec):
+        return spec
+    if isinstance(spec, Mapping):
+        options = dict(spec)
+        if "name" not in options:
+            raise ValueError(f"invalid policy spec {spec!r}: a mapping needs a 'name' key")
+        name = str(options.pop("name"))
+        label = str(options.pop("label", "")) or _label(name, options)
+    elif isinstance(spec, str):
+        text = spec.strip()
+        name, _, rest = text.partition(":")
+        if name == "sb3":
+            algo, sep, path = rest.partition(":")
+            options = {"algo": algo.lower(), "path": path} if sep and algo.lower() in _sb3_algos() else {"path": rest}
+        else:
+            options = {}
+            for item in filter(None, (s.strip() for s in rest.split(","))) if rest else ():
+                key, eq, value = item.partition("=")
+                if not eq:
+                    raise ValueError(f"invalid option {item!r} of policy {name!r}: expected key=value")
+                options[key.strip()] = parse_value(value)
+        label = text
+    else:
+        raise ValueError(f"invalid policy spec: expected a string or a mapping, got {type(spec).__name__}")
+    if name not in POLICY_NAMES:
+        raise ValueError(f"unknown policy {name!r}; valid policies: {', '.join(POLICY_NAMES)} (sb3 as sb3:<path.zip>)")
+    unknown = sorted(set(options) - set(_OPTIONS[name]))
+    if unknown:
+        valid = ", ".join(_OPTIONS[name]) or "none"
+        raise ValueError(f"unknown option(s) {', '.join(unknown)} of policy {name!r}; valid options: {valid}")
+    if name == "nonmyopic":
+        for key in ("horizon", "beam_width"):
+            value = options.get(key, NONMYOPIC_DEFAULTS[key])
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"invalid {key} of policy 'nonmyopic': a positive integer, got {value!r}")
+        objective = options.get("objective")
+        if objective is not None and objective not in OBJECTIVES:
+            raise ValueError(f"invalid objective {objective!r} of policy 'nonmyopic'; valid: {', '.join(OBJECTIVES)}")
+    if "gamma" in options and options["gamma"] is not None:
+        gamma = options["gamma"]
+        if isinstance(gamma, bool) or not isinstance(gamma, (int, float)):
+            raise ValueError(f"invalid gamma of policy {name!r}: a number or None, got {gamma!r}")
+        options["gamma"] = float(gamma)
+    if name == "sb3":
+        options["path"] = str(_checkpoint_path(options.get("path", "")))
+        algo = options.setdefault("algo", "ppo")
+        if algo not in _sb3_algos():
+            raise ValueError(f"unknown sb3 algorithm {algo!r}; valid: {', '.join(_sb3_algos())}")
+    return PolicySpec(name, options, label)
+
+
+def _label(name: str, options: Mapping[str, Any]) -> str:
+    if name == "sb3":
+        algo = options.get("algo")
+        return f"sb3:{algo}:{options.get('path', '')}" if algo else f"sb3:{options.get('path', '')}"
+    return name + (":" + ",".join(f"{k}={v}" for k, v in options.items()) if options else "")
+
+
+def _checkpoint_path(path: str) -> Path:
+    """The checkpoint file (``path``, or ``path + ".zip"`` as SB3 accepts)."""
+    if not path:
+        raise ValueError("invalid policy 'sb3': expected sb3:<path.zip> or sb3:<algo>:<path.zip>")
+    p = Path(path)
+    if p.is_file():
+        return p
+    if p.suffix != ".zip" and p.with_name(p.name + ".zip").is_file():
+        return p.with_name(p.name + ".zip")
+    raise FileNotFoundError(f"sb3 checkpoint not found: {path}")
+
+
+def _bind(env: Any) -> tuple[Any, bool]:
+    """The commaware env under ``env`` and whether it is a native vector env.
+
+    Accepts a (wrapped) single env, a native vector env, or an SB3 VecEnv over one (``commaware.sb3``, also
+    under SB3 VecEnv wrappers such as VecNormalize).
+    """
+    seen = env
+    for _ in range(32):
+        inner = getattr(seen, "unwrapped", seen)
+        if hasattr(inner, "planner_actions"):
+            return inner, True
+        if hasattr(inner, "planner_action"):
+            return inner, False
+        if not hasattr(seen, "venv"):
+            break
+        seen = seen.venv
+    raise ValueError(f"invalid env: expected a commaware env or native vector env, got {type(env).__name__}")
+
+
+class Policy(abc.ABC):
+    """A policy with stable-baselines3's ``predict``; ``reset(seed)`` starts an episode."""
+
+    #: The spec's label (set by ``make_policy``).
+    label: str = ""
+
+    def reset(self, seed: int | Sequence[int] | None = None) -> None:  # noqa: B027 (deliberately a no-op)
+        """Starts an episode seeded ``seed`` (a native vector env: sub-env i gets ``seed + i``, or a list)."""
+
+    @abc.abstractmethod
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        """The action (a batch of actions on a vector env) and the next recurrent state (None here)."""
+
+
+class PlannerPolicy(Policy):
+    """A planner of the Rust core, bound to its env: reads the robot's belief, not the observation.
+
+    Args:
+        env: a single env, a native vector env, or an SB3 VecEnv over one.
+        objective: one of ``OBJECTIVES``.
+        gamma: the weight of J_chnl for ``"tot"``; ``None`` uses the scenario's schedule.
+        **options: passed on to ``planner_action`` (``horizon``, ``beam_width`` for the non-myopic planner).
+    """
+
+    def __init__(self, env: Any, objective: str, gamma: float | None = None, **options: Any):
+        if objective not in OBJECTIVES:
+            raise ValueError(f"invalid objective {objective!r}; valid: {', '.join(OBJECTIVES)}")
+        self._env, self._vector = _bind(env)
+        self.objective = objective
+        self.gamma = gamma
+        self.options = dict(options)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        method = self._env.planner_actions if self._vector else self._env.planner_action
+        try:
+            action = method(self.objective, self.gamma, **self.options)
+        except TypeError as e:
+            if not self.options:
+                raise
+            raise TypeError(
+                f"{type(self._env).__name__}.{method.__name__} does not accept the options "
+                f"{sorted(self.options)}: this commaware build has no non-myopic planner ({e})"
+            ) from e
+        return action, state
+
+
+class RandomPolicy(Policy):
+    """Uniform over the action space; ``reset(seed)`` seeds it from the episode seed (paired, reproducible).
+
+    The stream is independent of the env's (a spawned ``SeedSequence`` of the seed), and on a native
+    vector env sub-env i draws from the stream of seed ``seed + i``, as a single env reset with that seed.
+    """
+
+    #: Spawn key separating the policy's stream from the env's ``np_random`` of the same seed.
+    _SPAWN_KEY = (0x72616E64,)
+
+    def __init__(self, env: Any):
+        native, vector = _bind(env)
+        self._vector = vector
+        self._n = native.num_envs if vector else 1
+        self._single = native.single_action_space if vector else native.action_space
+        self._spaces: list[Any] = []
+        self.reset(None)
+
+    def reset(self, seed: int | Sequence[int] | None = None) -> None:
+        if seed is None or isinstance(seed, (int, np.integer)):
+            seeds: list[int | None] = [None if seed is None else int(seed) + i for i in range(self._n)]
+        else:
+            seeds = [None if s is None else int(s) for s in seed]
+            if len(seeds) != self._n:
+                raise ValueError(f"invalid seed: a list of {self._n} seeds is needed, got {len(seeds)}")
+        self._spaces = []
+        for s in seeds:
+            space = copy.deepcopy(self._single)
+            sequence = np.random.SeedSequence(s, spawn_key=self._SPAWN_KEY)
+            space.seed(int(sequence.generate_state(1, dtype=np.uint64)[0]))
+            self._spaces.append(space)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        if not self._vector:
+            return self._spaces[0].sample(), state
+        return np.stack([np.asarray(space.sample()) for space in self._spaces]), state
+
+
+class SB3Policy(Policy):
+    """A stable-baselines3 checkpoint; observations normalised with ``vecnormalize.pkl`` beside it if present.
+
+    Args:
+        path: the checkpoint (``.zip``).
+        env: the env it acts in (its observation keys and action space are checked against the model's).
+        algo: the algorithm's lower-case name (``ppo``, ``sac``, ...; sb3_contrib's when installed).
+        device: torch device of the loaded model.
+    """
+
+    def __init__(self, path: str | Path, env: Any = None, algo: str = "ppo", device: str = "cpu"):
+        path = _checkpoint_path(str(path))
+        cls = _sb3_class(algo)
+        self.model = cls.load(str(path), device=device)
+        self.path = path
+        self.vecnormalize = None
+        stats = path.with_name("vecnormalize.pkl")
+        if stats.is_file():
+            with stats.open("rb") as f:
+                vecnormalize = pickle.load(f)
+            vecnormalize.training = False
+            vecnormalize.norm_reward = False
+            self.vecnormalize = vecnormalize
+        space = self.model.observation_space
+        self._keys = tuple(space.spaces) if hasattr(space, "spaces") and isinstance(space.spaces, Mapping) else None
+        if env is not None:
+            self._check(env)
+
+    def _check(self, env: Any) -> None:
+        native, vector = _bind(env)
+        obs_space = native.single_observation_space if vector else native.observation_space
+        act_space = native.single_action_space if vector else native.action_space
+        if self._keys is not None:
+            missing = sorted(set(self._keys) - set(obs_space.spaces))
+            if missing:
+                raise ValueError(f"sb3 checkpoint {self.path}: the env's observation lacks the keys {missing}")
+            for key in self._keys:
+                want, got = self.model.observation_space[key].shape, obs_space[key].shape
+                if want != got:
+                    raise ValueError(f"sb3 checkpoint {self.path}: observation {key!r} has shape {got}, model {want}")
+        if act_space != self.model.action_space:
+            raise ValueError(
+                f"sb3 checkpoint {self.path}: the env's action space {act_space} is not the model's "
+                f"{self.model.action_space}"
+            )
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        if self._keys is not None and isinstance(observation, Mapping):
+            observation = {key: observation[key] for key in self._keys}
+        if self.vecnormalize is not None:
+            observation = self.vecnormalize.normalize_obs(observation)
+        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def _sb3_class(algo: str) -> type:
+    if algo in _SB3_ALGOS:
+        import stable_baselines3
+
+        return getattr(stable_baselines3, _SB3_CLASSES[algo])
+    if algo in _SB3_CONTRIB_ALGOS:
+        try:
+            import sb3_contrib
+        except ImportError as e:
+            raise ValueError(f"sb3 algorithm {algo!r} needs sb3_contrib: pip install sb3-contrib") from e
+        return getattr(sb3_contrib, _SB3_CLASSES[algo])
+    raise ValueError(f"unknown sb3 algorithm {algo!r}; valid: {', '.join(_sb3_algos())}")
+
+
+def make_policy(spec: str | Mapping[str, Any] | PolicySpec, env: Any) -> Policy:
+    """The policy of ``spec`` bound to ``env`` (a single env, a native vector env, or an SB3 VecEnv over one).
+
+    Raises:
+        ValueError: unknown policy (the message lists the valid names) or option; an sb3 model that does not fit.
+        FileNotFoundError: a missing ``sb3:`` checkpoint (the message names the path).
+    """
+    parsed = parse_policy(spec)
+    options = dict(parsed.options)
+    policy: Policy
+    if parsed.name in _GREEDY:
+        policy = PlannerPolicy(env, _GREEDY[parsed.name], options.get("gamma"))
+    elif parsed.name == "nonmyopic":
+        native, _ = _bind(env)
+        task = native.scenario.to_dict()["task"]
+        objective = options.get("objective") or _TASK_OBJECTIVE[task]
+        policy = PlannerPolicy(
+            env,
+            objective,
+            options.get("gamma"),
+            horizon=options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
+            beam_width=options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
+        )
+    elif parsed.name == "random":
+        policy = RandomPolicy(env)
+    else:
+        policy = SB3Policy(options["path"], env, algo=options["algo"])
+    policy.label = parsed.label
+    return policy

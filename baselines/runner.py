@@ -1,0 +1,236 @@
+"""The one episode runner: (policy, env id, scenario, seeds) chunks -> per-episode records.
+
+``run_chunk(chunk)`` is the unit of work of every backend (``baselines.evaluate``'s process pool,
+``paper.figures``, a Ray task): it builds the env and the policy, runs one episode per seed with
+``env.reset(seed=seed)`` and returns plain picklable :class:`EpisodeRecord` s. A chunk's result depends only
+on its seeds, never on the worker, the chunking or the order.
+
+**Paired seeds.** ``env.reset(seed=s)`` fixes the ground-truth channel, the prior measurements, the robot's
+start, the target's path and the sensing noise (independent Rust random streams), and the ``random``
+policy is seeded from ``s`` too, so every policy meets the same world on the same seed and differences
+between policies are paired.
+
+**Seeds.** Held-out evaluation seeds start at ``EVAL_SEED0 = 10000`` (episode i of an evaluation uses
+``seed0 + i``); training uses seeds below 10000, so evaluation worlds are never trained on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import commaware
+import gymnasium as gym
+import numpy as np
+
+from baselines.policies import Policy, PolicySpec, make_policy, parse_policy
+
+__all__ = [
+    "EVAL_SEED0",
+    "Chunk",
+    "EpisodeRecord",
+    "World",
+    "default_preset",
+    "make_env",
+    "run_chunk",
+    "run_episode",
+    "seeds_from",
+    "validate_env",
+    "validate_scenario",
+]
+
+#: First held-out evaluation seed; training uses seeds below it.
+EVAL_SEED0 = 10000
+
+
+@dataclass(frozen=True)
+class World:
+    """What the seed fixed, read right after ``reset`` (``render_state()``): for pictures and pairing checks."""
+
+    truth_snr_db: np.ndarray  #: (ny, nx) true SNR [dB], row 0 the lowest y
+    x: tuple[float, float]  #: workspace x range [m]
+    y: tuple[float, float]  #: workspace y range [m]
+    threshold_db: float  #: connection threshold T [dB]
+    base_station: tuple[float, float]  #: q_b [m]
+    obstacles: tuple[tuple[float, float, float, float], ...]  #: (x0, y0, x1, y1) [m]
+    prior_measurements: np.ndarray  #: (k0, 2) positions measured before t = 0 [m]
+
+
+@dataclass(eq=False)
+class EpisodeRecord:
+    """One episode: identifiers, scalars and per-step traces (plain numpy data, picklable).
+
+    Step t = 1..n_steps is the t-th ``env.step``; traces have one entry per step, ``positions`` and
+    ``target`` one per time 0..n_steps.
+    """
+
+    env_id: str
+    scenario: str
+    policy: str
+    seed: int
+    n_steps: int
+    mean_trace_p: float  #: time average of tr P(t|t) over the steps [m^2]
+    delivery_ratio: float  #: packet delivery ratio, mean of info["received"]
+    information: float  #: information delivered, sum of info["realized_innovation"] [m^-2]
+    final_anmse: float  #: info["anmse"] at the last step
+    episode_return: float  #: sum of rewards
+    trace_p: np.ndarray  #: (n_steps,) tr P(t|t) [m^2]
+    received: np.ndarray  #: (n_steps,) bool, packet delivered
+    expected_innovation: np.ndarray  #: (n_steps,) [m^-2]
+    realized_innovation: np.ndarray  #: (n_steps,) [m^-2]
+    anmse: np.ndarray  #: (n_steps,)
+    reward: np.ndarray  #: (n_steps,)
+    positions: np.ndarray  #: (n_steps + 1, 2) robot positions q(t) [m]
+    target: np.ndarray  #: (n_steps + 1, 2) true target x(t) [m]; (0, 2) without a target
+    world: World | None = None  #: kept for the chunk's ``world_seeds`` only
+
+    #: Names of the scalar fields (the columns of the per-episode CSV).
+    SCALARS = ("n_steps", "mean_trace_p", "delivery_ratio", "information", "final_anmse", "episode_return")
+    #: Names of the per-step traces.
+    TRACES = ("trace_p", "received", "expected_innovation", "realized_innovation", "anmse", "reward")
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """A unit of work: one policy on one env and scenario, one episode per seed.
+
+    Args:
+        env_id: a registered commaware id (``commaware.ENV_IDS``).
+        policy: a policy spec (see :mod:`baselines.policies`).
+        seeds: one episode per seed.
+        scenario: a preset name; ``None`` takes the env's default preset.
+        overrides: scenario keys (``max_episode_steps`` also sets the time limit).
+        scenario_label: names the scenario in records (default: the preset name).
+        world_seeds: seeds whose records keep their :class:`World`.
+    """
+
+    env_id: str
+    policy: str | Mapping[str, Any] | PolicySpec
+    seeds: tuple[int, ...]
+    scenario: str | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    scenario_label: str | None = None
+    world_seeds: frozenset[int] = frozenset()
+
+
+def validate_env(env_id: str) -> None:
+    """Raises ``ValueError`` naming ``env_id`` unless it is a commaware env id."""
+    if env_id not in commaware.ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; valid: {', '.join(commaware.ENV_IDS)}")
+
+
+def default_preset(env_id: str) -> str:
+    """The preset an env id uses by default."""
+    validate_env(env_id)
+    return commaware.ENV_IDS[env_id][1]
+
+
+def validate_scenario(preset: str | None, overrides: Mapping[str, Any] | None = None) -> None:
+    """Raises ``ValueError`` naming an unknown preset (with the valid ones) or a bad override key/value."""
+    presets = commaware.Scenario.presets()
+    if preset is not None and preset not in presets:
+        raise ValueError(f"unknown scenario preset {preset!r}; valid: {', '.join(presets)}")
+    commaware.Scenario(preset or presets[0], **dict(overrides or {}))
+
+
+def make_env(env_id: str, scenario: str | None = None, overrides: Mapping[str, Any] | None = None) -> gym.Env:
+    """``gymnasium.make(env_id)`` on preset ``scenario`` with ``overrides``; the time limit is the scenario's
+    ``max_episode_steps`` (so an override of it sets both the limit and the env's own key)."""
+    validate_env(env_id)
+    preset = scenario or default_preset(env_id)
+    validate_scenario(preset, overrides)
+    built = commaware.Scenario(preset, **dict(overrides or {}))
+    return gym.make(env_id, max_episode_steps=built.to_dict()["max_episode_steps"], scenario=built)
+
+
+def _world(state: Mapping[str, Any]) -> World:
+    return World(
+        truth_snr_db=np.array(state["truth_snr_db"], dtype=np.float64),
+        x=tuple(map(float, state["x"])),
+        y=tuple(map(float, state["y"])),
+        threshold_db=float(state["threshold_db"]),
+        base_station=tuple(map(float, state["base_station"])),
+        obstacles=tuple(tuple(map(float, o)) for o in state["obstacles"]),
+        prior_measurements=np.array(state["measurements"], dtype=np.float64).reshape(-1, 2),
+    )
+
+
+def run_episode(
+    env: gym.Env,
+    policy: Policy,
+    seed: int,
+    *,
+    env_id: str = "",
+    scenario: str = "",
+    keep_world: bool = False,
+) -> EpisodeRecord:
+    """Runs one episode of ``policy`` in ``env`` from ``env.reset(seed=seed)`` until it ends.
+
+    Args:
+        env: a single (wrapped) commaware env; the policy must be bound to it.
+        policy: the policy; ``policy.reset(seed)`` is called first.
+        seed: the episode seed (it fixes the world: see the module docs).
+        env_id, scenario: identifiers copied into the record.
+        keep_world: keep the :class:`World` in the record.
+    """
+    obs, _ = env.reset(seed=int(seed))
+    policy.reset(int(seed))
+    sim = env.unwrapped
+    start = sim.render_state()
+    has_target = bool(start["has_target"])
+    world = _world(start) if keep_world else None
+    targets = [np.array(start["target"], dtype=np.float64)] if has_target else []
+    steps: dict[str, list[Any]] = {key: [] for key in EpisodeRecord.TRACES}
+    state = None
+    episode_start = np.ones(1, dtype=bool)
+    while True:
+        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
+        episode_start = np.zeros(1, dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        for key in ("trace_p", "received", "expected_innovation", "realized_innovation", "anmse"):
+            steps[key].append(info[key])
+        steps["reward"].append(float(reward))
+        if has_target:
+            targets.append(np.array(sim.render_state()["target"], dtype=np.float64))
+        if terminated or truncated:
+            break
+    positions = np.array(sim.render_state()["trajectory"], dtype=np.float64).reshape(-1, 2)
+    traces = {key: np.asarray(values, dtype=np.float64) for key, values in steps.items()}
+    traces["received"] = np.asarray(steps["received"], dtype=bool)
+    return EpisodeRecord(
+        env_id=env_id,
+        scenario=scenario,
+        policy=policy.label,
+        seed=int(seed),
+        n_steps=len(steps["reward"]),
+        mean_trace_p=float(np.mean(traces["trace_p"])),
+        delivery_ratio=float(np.mean(traces["received"])),
+        information=float(np.sum(traces["realized_innovation"])),
+        final_anmse=float(traces["anmse"][-1]),
+        episode_return=float(np.sum(traces["reward"])),
+        positions=positions,
+        target=np.array(targets, dtype=np.float64).reshape(-1, 2),
+        world=world,
+        **traces,
+    )
+
+
+def run_chunk(chunk: Chunk) -> list[EpisodeRecord]:
+    """Runs every seed of ``chunk`` (one fresh env, one policy) and returns one record per seed, in order."""
+    spec = parse_policy(chunk.policy)
+    env = make_env(chunk.env_id, chunk.scenario, chunk.overrides)
+    try:
+        policy = make_policy(spec, env)
+        label = chunk.scenario_label or chunk.scenario or default_preset(chunk.env_id)
+        return [
+            run_episode(env, policy, seed, env_id=chunk.env_id, scenario=label, keep_world=seed in chunk.world_seeds)
+            for seed in chunk.seeds
+        ]
+    finally:
+        env.close()
+
+
+def seeds_from(seed0: int, episodes: int) -> Sequence[int]:
+    """The seeds of an evaluation of ``episodes`` episodes starting at ``seed0``."""
+    return range(int(seed0), int(seed0) + int(episodes))
