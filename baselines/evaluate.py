@@ -277,7 +277,12 @@ def format_table(summary: Sequence[Mapping[str, Any]]) -> str:
         cells = [str(r["env"]).split("/")[-1], str(r["scenario"]), str(r["policy"]), str(r["n_episodes"])]
         cells += [_cell(r, m) for m in METRICS]
         cells += [_cell(r, "diff_trace_p")]
-        cells += ["-" if not np.isfinite(r["win_fraction"]) else f"{r['win_fraction']:.0%} of {r['n_paired']}"]
+        if r["policy"] == r["reference"]:
+            cells += ["(reference)"]
+        elif not np.isfinite(r["win_fraction"]):
+            cells += ["-"]
+        else:
+            cells += [f"{r['win_fraction']:.0%} of {r['n_paired']}"]
         lines.append(cells)
     widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h) for i, h in enumerate(header)]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
