@@ -1,5 +1,5 @@
 # One entry point for developers, README, pre-commit and CI.
-#   make demo   set up (venv + build) and run the main job on the default scenario
+#   make demo   set up (venv + build) and run the main job: the paired evaluation of the planners
 #   make test   set up (incl. the train extra) and run every lint and test
 SHELL := /bin/bash
 VENV ?= .venv
@@ -8,7 +8,7 @@ PYTHON ?= python3
 export PYO3_PYTHON := $(abspath $(PY))
 export CARGO_TERM_COLOR := never
 
-.PHONY: setup setup-train build demo lint test test-rust test-python bench figures clean
+.PHONY: setup setup-train build demo demo-channel lint test test-rust test-python bench figures clean
 
 # The dependency lists live once, in pyproject.toml; this prints those of the given extras.
 DEPS = $(PY) -c 'import sys, tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
@@ -31,7 +31,14 @@ setup-train: $(VENV)/.train build
 build: $(VENV)/.base
 	$(VENV)/bin/maturin develop --release -q
 
+# The main job: the paired evaluation of the planners on the default scenario and a hard preset.
+EVAL_ARGS ?= --env commaware/TargetTracking-v0 --scenario paper_tracking,tracking_wall \
+	--policies greedy_tot,greedy_tgt,unaware,random,nonmyopic --episodes 100 --out runs/main
 demo: setup
+	$(PY) -m baselines.evaluate $(EVAL_ARGS)
+
+# The channel-prediction demo (fit, predict, demo.png).
+demo-channel: setup
 	$(PY) -m commaware.demo --out demo.png
 
 lint: $(VENV)/.base

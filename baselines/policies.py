@@ -66,7 +66,7 @@ _GREEDY = {
 _TASK_OBJECTIVE = {"target_tracking": "tgt", "comm_aware": "tot", "channel_learning": "chnl"}
 
 #: Default options of ``nonmyopic``.
-NONMYOPIC_DEFAULTS: Mapping[str, int] = {"horizon": 6, "beam_width": 8}
+NONMYOPIC_DEFAULTS: Mapping[str, int] = {"horizon": 12, "beam_width": 16}
 
 #: Every policy name ``make_policy`` knows.
 POLICY_NAMES = (*_GREEDY, "random", "nonmyopic", "sb3")

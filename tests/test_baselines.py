@@ -105,7 +105,7 @@ def test_nonmyopic_defaults(env_id, objective):
     policy = make_policy("nonmyopic", env)
     assert isinstance(policy, PlannerPolicy)
     assert (policy.objective, policy.gamma, policy.options) == (objective, None, dict(NONMYOPIC_DEFAULTS))
-    assert NONMYOPIC_DEFAULTS == {"horizon": 6, "beam_width": 8}
+    assert NONMYOPIC_DEFAULTS == {"horizon": 12, "beam_width": 16}
     custom = make_policy({"name": "nonmyopic", "horizon": 8, "beam_width": 4, "objective": "chnl"}, env)
     assert (custom.objective, custom.options) == ("chnl", {"horizon": 8, "beam_width": 4})
     assert custom.label == "nonmyopic:horizon=8,beam_width=4,objective=chnl"

@@ -172,7 +172,13 @@ def test_scenario_object_and_presets():
     env = gym.make("commaware/ChannelLearning-v0", scenario=s, u_max=0.5)
     d = env.unwrapped.scenario.to_dict()
     assert (d["alpha"], d["u_max"], d["task"]) == (5.0, 0.5, "channel_learning")
-    assert set(scenarios.PRESETS) == {"paper_fig2", "paper_learning", "paper_tracking"}
+    assert set(scenarios.PRESETS) == {
+        "paper_fig2",
+        "paper_learning",
+        "paper_tracking",
+        "tracking_wall",
+        "tracking_orbit",
+    }
     fig2 = scenarios.PRESETS["paper_fig2"]
     assert (fig2["x"], fig2["y"], fig2["base_station"], fig2["fading"]) == ((-5, 5), (-5, 5), (20, 20), "none")
     learning = scenarios.PRESETS["paper_learning"]

@@ -110,7 +110,7 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
             self._renderer.close()
             self._renderer = None
 
-    def planner_action(self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 8) -> Any:
+    def planner_action(self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16) -> Any:
         """The planner's action for the current state, from the robot's belief only (read at truth-cell centres).
 
         Args:

@@ -153,7 +153,7 @@ class _NativeVectorEnv(VectorEnv):
         return tuple(r.draw(self._batch.render_state(i)) for i, r in enumerate(self._renderers))
 
     def planner_actions(
-        self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 8
+        self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16
     ) -> np.ndarray:
         """The planner's action of every sub-env (see ``planner_action`` of the single env), batched."""
         return np.stack(

@@ -639,8 +639,8 @@ pub struct HorizonConfig {
 }
 
 impl HorizonConfig {
-    /// H = 6 steps, B = 8 paths.
-    pub const DEFAULT: Self = Self { horizon: 6, beam_width: 8 };
+    /// H = 12 steps, B = 16 paths (about 1 ms a decision at k = 300; BENCHMARKS.md).
+    pub const DEFAULT: Self = Self { horizon: 12, beam_width: 16 };
     /// Largest horizon accepted.
     pub const MAX_HORIZON: usize = 64;
     /// Largest beam accepted.

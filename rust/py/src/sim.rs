@@ -393,7 +393,7 @@ impl PySim {
 
     /// The planner's action (from the robot's belief only), in the action space: greedy, or
     /// receding-horizon with `horizon > 1`.
-    #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 8))]
+    #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 16))]
     fn planner_action<'py>(
         &self,
         py: Python<'py>,
@@ -503,7 +503,7 @@ impl PyBatchSim {
     }
 
     /// The planner's action of sub-env `index` (as `Sim.planner_action`).
-    #[pyo3(signature = (index, objective, gamma = None, horizon = 1, beam_width = 8))]
+    #[pyo3(signature = (index, objective, gamma = None, horizon = 1, beam_width = 16))]
     fn planner_action<'py>(
         &self,
         py: Python<'py>,

@@ -13,6 +13,21 @@
 //! | `paper_fig2` | Fig. 2 | [-5, 5]^2 m, 0.1 m cells | (20, 20) | theta = (-12.89, 3.0), alpha 4 dB^2, beta 10 m, no fading | 0.2 % of the cells sampled |
 //! | `paper_learning` | Figs. 3-6 | [0, 50]^2 m, 0.5 m cells | (30, 30) | alpha 4 dB^2, beta 10 m, Rician K = 5 | T = -55 dB, 1 % known at t = 0, 200 steps |
 //! | `paper_tracking` | Figs. 7-9 | as `paper_learning` | (30, 30) | alpha 2 dB^2, beta 10 m, Rician K = 5 | eta 0.05, eps 0.01, rho 5, r_s 5 m |
+//! | `tracking_wall` | - | as `paper_tracking`, a wall [9, 21] x [33.5, 34.5] m | (30, 30) | as `paper_tracking` | robot starts at (24, 26), target at (15, 42) behind the wall |
+//! | `tracking_orbit` | - | [-25, 25]^2 m, 0.5 m cells | (0.1, 0.1) | as `paper_tracking` | T = -50 dB (connected within ~17 m), target circling q_b at 15 m, 1.5 m per step |
+//!
+//! The two `tracking_*` presets are not in the paper: they are scenarios where one-step greedy
+//! planning is myopic, so that a benchmark can tell planners (and learned policies) apart.
+//! - `tracking_wall`: the straight line from the robot's start to the target crosses a 12 m
+//!   wall (an obstacle) 1.2 m from its right end. The greedy planner walks towards the target
+//!   and stops at the wall, where every move along it first increases the distance; the sweet
+//!   spot (5 m from the target) lies beyond the wall's end, about 7 steps away.
+//! - `tracking_orbit`: the target circles the base station on a 15 m orbit, 0.1 rad per step
+//!   (A a rotation; 1.5 m per step against the robot's u_max = 1 m), so chasing the next
+//!   predicted position falls behind; a planner that predicts the target several steps ahead
+//!   (x^(t+h|t) = A^(h-1) x^(t+1|t)) can cut across the orbit and wait where it will pass. The
+//!   connected disc (~17 m) covers the inside of the orbit, where the sweet spot 5 m inside it
+//!   is connected and the one 5 m outside is not.
 //!
 //! The paper does not give u_max, the start positions, nor the target's A and Theta. Our
 //! choices, made so that the paper's effects are visible:
@@ -401,7 +416,7 @@ pub struct Scenario {
 }
 
 /// Names of the presets, in a fixed order.
-pub const PRESETS: [&str; 3] = ["paper_fig2", "paper_learning", "paper_tracking"];
+pub const PRESETS: [&str; 5] = ["paper_fig2", "paper_learning", "paper_tracking", "tracking_wall", "tracking_orbit"];
 
 impl Scenario {
     /// Every override key, in the order of [`Scenario::to_values`].
@@ -523,6 +538,24 @@ impl Scenario {
             "paper_tracking" => {
                 s.task = Task::TargetTracking;
                 s.channel.alpha_db2 = 2.0;
+            }
+            "tracking_wall" => {
+                s.task = Task::TargetTracking;
+                s.channel.alpha_db2 = 2.0;
+                s.obstacles = vec![[9.0, 33.5, 21.0, 34.5]];
+                s.robot_start = Some([24.0, 26.0]);
+                s.target_x0 = [15.0, 42.0];
+            }
+            "tracking_orbit" => {
+                s.task = Task::TargetTracking;
+                s.channel.alpha_db2 = 2.0;
+                s.x_m = (-25.0, 25.0);
+                s.y_m = (-25.0, 25.0);
+                s.base_station = [0.1, 0.1];
+                s.threshold_db = -50.0;
+                let (sin, cos) = 0.1f64.sin_cos();
+                s.target_a = [cos, -sin, sin, cos];
+                s.target_x0 = [15.0, 0.0];
             }
             _ => {
                 return Err(CoreError::invalid(
