@@ -19,7 +19,7 @@ use rand_distr::{Distribution, Gamma, StandardNormal};
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 
-use crate::error::{CoreError, Result, check_all_finite, check_finite, check_positive};
+use crate::error::{CoreError, Result, check_finite, check_positive};
 use crate::geometry::{Point, Workspace, dist};
 use crate::rng::{self, Stream};
 use crate::special;
@@ -66,6 +66,37 @@ impl Fading {
     }
 }
 
+/// Largest |value| [dB] of an SNR, a threshold or K_dB anywhere in commaware (1e4 dB: far
+/// beyond any physical link). It keeps sums of squared dB values finite, so no NaN can come
+/// out of a map, a prediction or an ANMSE.
+pub const MAX_ABS_DB: f64 = 1e4;
+
+/// Largest |n_pl|, the path-loss exponent (free space is 2, indoor up to ~6).
+pub const MAX_N_PL: f64 = 100.0;
+
+/// Largest shadowing variance alpha [dB^2] (a 100 dB standard deviation).
+pub const MAX_ALPHA_DB2: f64 = 1e4;
+
+/// Checks a value in dB: finite and |v| <= [`MAX_ABS_DB`].
+pub fn check_db(name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v.abs() <= MAX_ABS_DB {
+        Ok(v)
+    } else {
+        Err(CoreError::invalid(name, format!("must be a finite dB value with |v| <= {MAX_ABS_DB:e}, got {v}")))
+    }
+}
+
+/// Checks every entry of a dB array ([`check_db`]); the message names the first bad index.
+pub fn check_all_db(name: &str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !(v.is_finite() && v.abs() <= MAX_ABS_DB)) {
+        None => Ok(()),
+        Some(i) => Err(CoreError::invalid(
+            name,
+            format!("must be finite dB values with |v| <= {MAX_ABS_DB:e}, entry {i} is {}", values[i]),
+        )),
+    }
+}
+
 /// Parameters of the channel model (Eq. 1-2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChannelParams {
@@ -94,9 +125,18 @@ impl ChannelParams {
 
     /// Checks every field; constructors call this so invalid parameters never reach an algorithm.
     pub fn validated(self) -> Result<Self> {
-        check_finite("k_db", self.k_db)?;
+        check_db("k_db", self.k_db)?;
         check_finite("n_pl", self.n_pl)?;
+        if self.n_pl.abs() > MAX_N_PL {
+            return Err(CoreError::invalid("n_pl", format!("must be in [-{MAX_N_PL}, {MAX_N_PL}], got {}", self.n_pl)));
+        }
         check_positive("alpha", self.alpha_db2)?;
+        if self.alpha_db2 > MAX_ALPHA_DB2 {
+            return Err(CoreError::invalid(
+                "alpha",
+                format!("must be <= {MAX_ALPHA_DB2:e} dB^2 (a {}-dB shadowing std), got {}", MAX_ALPHA_DB2.sqrt(), self.alpha_db2),
+            ));
+        }
         check_positive("beta", self.beta_m)?;
         self.fading.validated()?;
         Ok(self)
@@ -626,7 +666,7 @@ impl ChannelMap {
                 format!("must have one value per cell ({} x {}), got {}", ws.ny(), ws.nx(), snr_db.len()),
             ));
         }
-        check_all_finite("snr_db", &snr_db)?;
+        check_all_db("snr_db", &snr_db)?;
         Ok(Self {
             workspace: ws.clone(),
             base_station,

@@ -55,7 +55,7 @@
 
 use rayon::prelude::*;
 
-use crate::channel::{checked_regressor, correlation};
+use crate::channel::{MAX_ABS_DB, checked_regressor, correlation};
 use crate::error::{CoreError, Result, check_finite, check_non_negative, check_positive};
 use crate::estimation::{estimate_beta_ml, gls};
 use crate::geometry::{Point, dist};
@@ -600,8 +600,8 @@ impl ChannelPredictor {
             if !(p[0].is_finite() && p[1].is_finite()) {
                 return Err(CoreError::invalid("X", format!("must be finite, row {i} is {p:?}")));
             }
-            if !y.is_finite() {
-                return Err(CoreError::invalid("y", format!("must be finite, entry {i} is {y}")));
+            if !(y.is_finite() && y.abs() <= MAX_ABS_DB) {
+                return Err(CoreError::invalid("y", format!("must be finite with |y| <= {MAX_ABS_DB:e} dB, entry {i} is {y}")));
             }
             h.push(checked_regressor("X", *p, self.config.base_station)?);
         }
@@ -768,7 +768,7 @@ impl ChannelPredictor {
         if !(x[0].is_finite() && x[1].is_finite()) {
             return Err(CoreError::invalid("x", format!("must be finite, got {x:?}")));
         }
-        check_finite("y_i", y_db)?;
+        crate::channel::check_db("y_i", y_db)?;
         checked_regressor("x", x, self.config.base_station)
     }
 

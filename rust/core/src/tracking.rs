@@ -26,7 +26,7 @@
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 
-use crate::error::{CoreError, Result, check_all_finite, check_non_negative, check_positive};
+use crate::error::{CoreError, Result, check_all_finite};
 use crate::geometry::Point;
 use crate::linalg::PIVOT_FLOOR;
 
@@ -63,12 +63,23 @@ impl SensingModel {
     /// The paper's values (Fig. 7): eta = 0.05, eps = 0.01 m^2, rho = 5, r_s = 5 m.
     pub const DEFAULT: Self = Self { eta: 0.05, eps: 0.01, rho: 5.0, r_s_m: 5.0 };
 
-    /// Checks every field (eta, eps, rho > 0, r_s >= 0, all finite).
+    /// Checks every field: eta in (0, 1e6] [1/m^2 * m^2], eps in [1e-12, 1e6] [m^2], rho in
+    /// [1e-6, 1e6], r_s in [0, 1e6] [m]. The bounds keep Lambda and tr(Lambda^-1) finite at
+    /// any range up to 1e50 m (`g(r) <= 1e106`, `(1 + 1/rho) / g <= 1e18`); beyond them a
+    /// model is not physical anyway.
     pub fn validated(self) -> Result<Self> {
-        check_positive("eta", self.eta)?;
-        check_positive("eps", self.eps)?;
-        check_positive("rho", self.rho)?;
-        check_non_negative("r_s", self.r_s_m)?;
+        for (name, v, lo, hi) in [
+            ("eta", self.eta, 0.0, 1e6),
+            ("eps", self.eps, 1e-12, 1e6),
+            ("rho", self.rho, 1e-6, 1e6),
+            ("r_s", self.r_s_m, 0.0, 1e6),
+        ] {
+            let ok = v.is_finite() && v <= hi && if name == "r_s" { v >= lo } else { v > 0.0 && v >= lo };
+            if !ok {
+                let low = if name == "eta" { "(0".to_owned() } else { format!("[{lo:e}") };
+                return Err(CoreError::invalid(name, format!("must be in {low}, {hi:e}], got {v}")));
+            }
+        }
         Ok(self)
     }
 

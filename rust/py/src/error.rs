@@ -60,6 +60,15 @@ pub fn invalid(name: &str, reason: impl std::fmt::Display) -> PyErr {
     InvalidParameterError::new_err(format!("invalid {name}: {reason}"))
 }
 
+/// The error of a call on an object another thread is using (its method runs with the GIL
+/// released, so a second thread can call in): an [`InvalidStateError`], never a crash.
+pub fn busy(what: &str) -> PyErr {
+    InvalidStateError::new_err(format!(
+        "{what} is in use by another thread (a call on it is running with the GIL released); one {what} must \
+         not be used from two threads at once: give each thread its own, or use the vector env"
+    ))
+}
+
 /// Registers the exception classes on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();

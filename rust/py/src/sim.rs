@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use crate::convert;
-use crate::error::{core, invalid};
+use crate::error::{busy, core, invalid};
 
 /// Converts one keyword value to a [`Value`]; `key` names it in errors.
 fn to_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
@@ -358,60 +358,92 @@ impl PySim {
 
     /// The scenario.
     #[getter]
-    fn scenario(&self) -> PyScenario {
-        PyScenario { inner: self.inner.scenario().clone() }
+    fn scenario(slf: &Bound<'_, Self>) -> PyResult<PyScenario> {
+        Ok(PyScenario { inner: shared(slf)?.inner.scenario().clone() })
     }
 
     /// Steps since the last reset.
     #[getter]
-    fn t(&self) -> usize {
-        self.inner.t()
+    fn t(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.t())
     }
 
     /// Starts an episode from `seed` (u64); returns `(obs, info)`.
-    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
-        let sim = &mut self.inner;
+    fn reset<'py>(slf: &Bound<'py, Self>, seed: u64) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let sim = &mut this.inner;
         let (obs, info) = core(py.detach(|| sim.reset(seed)))?;
-        Ok((obs_dict(py, &[&obs], &shapes(self.inner.scenario(), false))?, info_dict(py, &info)?))
+        Ok((obs_dict(py, &[&obs], &shapes(this.inner.scenario(), false))?, info_dict(py, &info)?))
     }
 
     /// One step; `action` a float array of shape (2,) or an integer (discrete). Returns
     /// `(obs, reward, terminated, truncated, info)`.
-    fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<PyStepOut<'py>> {
-        let discrete = self.inner.scenario().action_type == ActionType::Discrete;
+    fn step<'py>(slf: &Bound<'py, Self>, action: &Bound<'py, PyAny>) -> PyResult<PyStepOut<'py>> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let discrete = this.inner.scenario().action_type == ActionType::Discrete;
         let a = actions("action", action, discrete, None)?[0];
-        let sim = &mut self.inner;
+        let sim = &mut this.inner;
         let st = core(py.detach(|| sim.step(a)))?;
-        let obs = obs_dict(py, &[&st.obs], &shapes(self.inner.scenario(), false))?;
+        let obs = obs_dict(py, &[&st.obs], &shapes(this.inner.scenario(), false))?;
         Ok((obs, st.reward, st.terminated, st.truncated, info_dict(py, &st.info)?))
     }
 
     /// `{key: (low, high)}` float32 bounds of each observation entry.
-    fn observation_bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        bounds_dict(py, &self.inner)
+    fn observation_bounds<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        bounds_dict(slf.py(), &shared(slf)?.inner)
     }
 
     /// The planner's action (from the robot's belief only), in the action space: greedy, or
     /// receding-horizon with `horizon > 1`.
     #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 16))]
     fn planner_action<'py>(
-        &self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         objective: &str,
         gamma: Option<f64>,
         horizon: i64,
         beam_width: i64,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
         let hz = self::horizon(horizon, beam_width)?;
-        let sim = &self.inner;
+        let this = shared(slf)?;
+        let sim = &this.inner;
         let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
         action_to_py(py, a)
     }
 
     /// Everything the renderer draws, as a dict of arrays (the truth included).
-    fn render_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        render_dict(py, &self.inner)
+    fn render_state<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        render_dict(slf.py(), &shared(slf)?.inner)
     }
+}
+
+/// The object for a call that reads it; [`busy`] while another thread steps or resets it.
+fn shared<'py, T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False> + Named>(
+    slf: &Bound<'py, T>,
+) -> PyResult<PyRef<'py, T>> {
+    slf.try_borrow().map_err(|_| busy(T::WHAT))
+}
+
+/// The object for a call that changes it; [`busy`] while another thread uses it.
+fn exclusive<'py, T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False> + Named>(
+    slf: &Bound<'py, T>,
+) -> PyResult<PyRefMut<'py, T>> {
+    slf.try_borrow_mut().map_err(|_| busy(T::WHAT))
+}
+
+/// What the [`busy`] error calls an object.
+trait Named {
+    const WHAT: &'static str;
+}
+
+impl Named for PySim {
+    const WHAT: &'static str = "this environment (commaware._core.Sim)";
+}
+
+impl Named for PyBatchSim {
+    const WHAT: &'static str = "this vector environment (commaware._core.BatchSim)";
 }
 
 /// `num_envs` environments of one scenario stepped in parallel (rayon, GIL released).
@@ -435,6 +467,7 @@ impl PyBatchSim {
     #[new]
     #[pyo3(signature = (scenario, num_envs, num_threads = None))]
     fn new(scenario: &PyScenario, num_envs: usize, num_threads: Option<usize>) -> PyResult<Self> {
+        core(scenario.inner.check_batch_memory(num_envs))?;
         Ok(Self {
             inner: core(BatchSim::new(scenario.inner.clone(), num_envs, num_threads))?,
             scenario: scenario.inner.clone(),
@@ -443,85 +476,86 @@ impl PyBatchSim {
 
     /// Number of sub-environments.
     #[getter]
-    fn num_envs(&self) -> usize {
-        self.inner.num_envs()
+    fn num_envs(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.num_envs())
     }
 
     /// Threads of the batch's pool.
     #[getter]
-    fn num_threads(&self) -> usize {
-        self.inner.num_threads()
+    fn num_threads(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.num_threads())
     }
 
     /// Resets sub-env i with `seeds[i]`; returns batched `(obs, infos)`.
-    fn reset<'py>(
-        &mut self,
-        py: Python<'py>,
-        seeds: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
-        let s = self::seeds("seeds", seeds, self.inner.num_envs())?;
-        let batch = &mut self.inner;
+    fn reset<'py>(slf: &Bound<'py, Self>, seeds: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let s = self::seeds("seeds", seeds, this.inner.num_envs())?;
+        let batch = &mut this.inner;
         let out = core(py.detach(|| batch.reset(&s)))?;
         let obs: Vec<&Observation> = out.iter().map(|o| &o.0).collect();
         let infos: Vec<&Info> = out.iter().map(|o| &o.1).collect();
-        Ok((obs_dict(py, &obs, &shapes(&self.scenario, true))?, info_arrays(py, &infos)?))
+        Ok((obs_dict(py, &obs, &shapes(&this.scenario, true))?, info_arrays(py, &infos)?))
     }
 
     /// Steps every sub-env; those reaching `max_episode_steps` reset with `next_seeds[i]`.
     /// Returns `(obs, rewards, terminated, truncated, infos, finals)`, `finals` a list of
     /// `(i, last_obs, last_info)` of the episodes that ended.
     fn step<'py>(
-        &mut self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         actions: &Bound<'py, PyAny>,
         next_seeds: &Bound<'py, PyAny>,
     ) -> PyResult<PyBatchOut<'py>> {
-        let n = self.inner.num_envs();
-        let discrete = self.scenario.action_type == ActionType::Discrete;
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let n = this.inner.num_envs();
+        let discrete = this.scenario.action_type == ActionType::Discrete;
         let a = self::actions("actions", actions, discrete, Some(n))?;
         let s = self::seeds("next_seeds", next_seeds, n)?;
-        let batch = &mut self.inner;
+        let this = &mut *this;
+        let batch = &mut this.inner;
         let out = core(py.detach(|| batch.step(&a, &s)))?;
         let obs: Vec<&Observation> = out.iter().map(|o| &o.step.obs).collect();
         let infos: Vec<&Info> = out.iter().map(|o| &o.step.info).collect();
         let rewards = PyArray1::from_vec(py, out.iter().map(|o| o.step.reward).collect());
         let term = PyArray1::from_vec(py, out.iter().map(|o| o.step.terminated).collect());
         let trunc = PyArray1::from_vec(py, out.iter().map(|o| o.step.truncated).collect());
-        let single = shapes(&self.scenario, false);
+        let single = shapes(&this.scenario, false);
         let finals = out
             .iter()
             .enumerate()
             .filter_map(|(i, o)| o.last.as_ref().map(|l| (i, l)))
             .map(|(i, (o, inf))| Ok((i, obs_dict(py, &[o], &single)?, info_dict(py, inf)?)))
             .collect::<PyResult<Vec<_>>>()?;
-        Ok((obs_dict(py, &obs, &shapes(&self.scenario, true))?, rewards, term, trunc, info_arrays(py, &infos)?, finals))
+        Ok((obs_dict(py, &obs, &shapes(&this.scenario, true))?, rewards, term, trunc, info_arrays(py, &infos)?, finals))
     }
 
     /// `{key: (low, high)}` of one sub-env's observation.
-    fn observation_bounds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        bounds_dict(py, core(self.inner.sim(0))?)
+    fn observation_bounds<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        bounds_dict(slf.py(), core(shared(slf)?.inner.sim(0))?)
     }
 
     /// The planner's action of sub-env `index` (as `Sim.planner_action`).
     #[pyo3(signature = (index, objective, gamma = None, horizon = 1, beam_width = 16))]
     fn planner_action<'py>(
-        &self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         index: usize,
         objective: &str,
         gamma: Option<f64>,
         horizon: i64,
         beam_width: i64,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
         let hz = self::horizon(horizon, beam_width)?;
-        let sim = core(self.inner.sim(index))?;
+        let this = shared(slf)?;
+        let sim = core(this.inner.sim(index))?;
         let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
         action_to_py(py, a)
     }
 
     /// The render state of sub-env `index`.
-    fn render_state<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        render_dict(py, core(self.inner.sim(index))?)
+    fn render_state<'py>(slf: &Bound<'py, Self>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        render_dict(slf.py(), core(shared(slf)?.inner.sim(index))?)
     }
 }
 

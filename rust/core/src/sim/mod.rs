@@ -529,6 +529,16 @@ impl Sim {
         let z = sample_observation(ep.target, lambda, &mut ep.sensing_rng)?;
         let received = y >= s.threshold_db;
         ep.kf.step(z, lambda, received)?;
+        if !(ep.target.iter().all(|v| v.is_finite()) && ep.kf.trace_p().is_finite()) {
+            // Unreachable within max_episode_steps (`Scenario::validated` bounds the growth);
+            // an episode run past it with an unstable A ends here instead of in NaNs.
+            return Err(CoreError::InvalidState(format!(
+                "the target state overflowed at step {}: target_a is unstable for an episode this long \
+                 (max_episode_steps = {})",
+                ep.t + 1,
+                s.max_episode_steps
+            )));
+        }
         let realized_innovation = if received { self.sensing.info_trace(q_next, ep.target) } else { 0.0 };
         ep.robot = q_next;
         ep.trajectory.push(q_next);
