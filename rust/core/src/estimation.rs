@@ -155,8 +155,20 @@ fn ols_fit(h1: &[f64], y_db: &[f64]) -> Result<PathLossFit> {
 }
 
 /// Cholesky factor of R'(beta), O(k^3).
+/// A singular R' is the user's input: an error naming `X` (duplicate or too close positions)
+/// or `beta` (much longer than their spacing), never an unnamed matrix error.
 fn factor_correlation(points: &[Point], beta_m: f64) -> Result<Cholesky> {
     Cholesky::from_fn(points.len(), |i, j| if i == j { 1.0 } else { correlation(dist(points[i], points[j]), beta_m) })
+        .map_err(|e| match e {
+            CoreError::NotPositiveDefinite { reason, .. } => CoreError::invalid(
+                "X",
+                format!(
+                    "the correlation matrix of the positions is singular at beta = {beta_m} m ({reason}): drop \
+                     duplicate positions, or use a beta closer to their spacing"
+                ),
+            ),
+            e => e,
+        })
 }
 
 /// Whitened regressor columns and data: `L^-1 1`, `L^-1 h1`, `L^-1 y` with `L L^T = R'`.

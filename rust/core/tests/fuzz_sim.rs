@@ -429,3 +429,13 @@ fn found_huge_beta_makes_a_step_fail_mid_episode() {
     let inputs = [Input::Discrete(24), Input::Continuous(-1.44, 0.78), Input::Continuous(1.0, 0.0)];
     run_case(&over, 12_174_329_617_341_377_116, &inputs);
 }
+
+/// Obstacles covering the whole workspace were blamed on `prior_fraction` ("need 3 <= n <= 0
+/// (free cells)"); now the error names `obstacles` (found by tests/test_properties.py).
+#[test]
+fn found_obstacles_covering_everything_blame_the_obstacles() {
+    let over = [("obstacles".to_owned(), Value::List(vec![floats(&[-100.0, -100.0, 100.0, 100.0])]))];
+    let e = Scenario::preset("paper_tracking").unwrap().with_overrides(over.clone()).unwrap_err();
+    assert!(e.to_string().starts_with("invalid obstacles: leave 0 free truth cells"), "{e}");
+    run_case(&over, 0, &[]);
+}

@@ -991,6 +991,12 @@ impl Scenario {
             ));
         }
         let n_free = truth_ws.free_mask().iter().filter(|f| **f).count();
+        if n_free < 3 {
+            return Err(CoreError::invalid(
+                "obstacles",
+                format!("leave {n_free} free truth cells of {}; at least 3 must be free", truth_ws.n_cells()),
+            ));
+        }
         let n_prior = self.n_prior()?;
         if n_prior < 3 || n_prior > n_free {
             return Err(CoreError::invalid(
