@@ -53,7 +53,12 @@ def run_child(rayon_threads: int, **kwargs) -> dict[str, str]:
     env = {**os.environ, "RAYON_NUM_THREADS": str(rayon_threads)}
     env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), *sys.path])
     res = subprocess.run(
-        [sys.executable, "-c", CHILD, json.dumps(kwargs)], capture_output=True, text=True, env=env, timeout=300, check=True
+        [sys.executable, "-c", CHILD, json.dumps(kwargs)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        check=True,
     )
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -85,7 +90,7 @@ def sub_env_trace(num_envs: int, index: int, steps: int, action_type: str) -> st
         else:
             a = np.tile(np.float32([np.cos(0.3 * t), np.sin(0.5 * t)]), (num_envs, 1))
         a[np.arange(num_envs) != index] = 0  # the others stay: they must not influence sub-env `index`
-        obs, r, term, trunc, info = venv.step(a)
+        obs, r, _term, trunc, info = venv.step(a)
         for k in sorted(obs):
             h.update(obs[k][index].tobytes())
         h.update(np.float64(r[index]).tobytes())

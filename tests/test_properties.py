@@ -117,7 +117,9 @@ def test_scenarios_are_accepted_or_rejected_naming_the_key(overrides):
     assert isinstance(s.to_dict(), dict)
 
 
-@pytest.mark.parametrize(("typo", "key"), [("alhpa", "alpha"), ("bta", "beta"), ("max_episode_step", "max_episode_steps")])
+@pytest.mark.parametrize(
+    ("typo", "key"), [("alhpa", "alpha"), ("bta", "beta"), ("max_episode_step", "max_episode_steps")]
+)
 def test_unknown_keys_suggest_the_nearest_one(typo, key):
     with pytest.raises(commaware.InvalidParameterError, match=f'did you mean "{key}"') as e:
         commaware.Scenario(**{typo: 1.0})
@@ -125,7 +127,9 @@ def test_unknown_keys_suggest_the_nearest_one(typo, key):
 
 
 def test_memory_hungry_scenarios_are_refused_with_the_size():
-    with pytest.raises(commaware.InvalidParameterError, match=r"max_episode_steps: needs 76\.3 GiB for the belief state"):
+    with pytest.raises(
+        commaware.InvalidParameterError, match=r"max_episode_steps: needs 76\.3 GiB for the belief state"
+    ):
         commaware.Scenario("paper_tracking", max_episode_steps=10**7)
     with pytest.raises(commaware.InvalidParameterError, match=r"resolution: needs .* for the truth grid"):
         commaware.Scenario("paper_tracking", resolution=1e-4)
@@ -248,7 +252,12 @@ def measurements(draw_points, ys):
     queries=st.lists(st.tuples(FLOATS, FLOATS), min_size=1, max_size=5),
 )
 @example(
-    points=[(1.0, 1.0), (1.0, 1.0 + 1e-12), (3.0, 2.0)], ys=[-50.0] * 12, dup=False, on_bs=False, params={}, queries=[(2.0, 2.0)]
+    points=[(1.0, 1.0), (1.0, 1.0 + 1e-12), (3.0, 2.0)],
+    ys=[-50.0] * 12,
+    dup=False,
+    on_bs=False,
+    params={},
+    queries=[(2.0, 2.0)],
 )
 @example(points=[], ys=[-50.0] * 12, dup=False, on_bs=False, params={}, queries=[(2.0, 2.0)])
 def test_predictor_fit_add_predict(points, ys, dup, on_bs, params, queries):
@@ -256,7 +265,7 @@ def test_predictor_fit_add_predict(points, ys, dup, on_bs, params, queries):
         points = [*points, points[0]]
     if on_bs:
         points = [*points, BS]
-    X, y = measurements(points, ys + [-50.0, -50.0])
+    X, y = measurements(points, [*ys, -50.0, -50.0])
     arg_names = ["X", "y", "x", "y_i", "Q", "base_station", "theta", "alpha", "beta", "noise_var", "covariance"]
     try:
         pred = commaware.ChannelPredictor(BS, **params)
@@ -313,7 +322,16 @@ def test_estimators(points, ys, beta):
 @given(
     alpha=st.sampled_from([1e-300, 1e-9, 1.0, 1e4, 1e5]),
     beta=st.sampled_from([1e-300, 1e-6, 1.0, 4.0]),
-    fading=st.sampled_from([("none", {}), ("rician", {"rician_k": 0.0}), ("rician", {"rician_k": 1e9}), ("rician", {"rician_k": 1e-12}), ("nakagami", {"nakagami_m": 0.5}), ("nakagami", {"nakagami_m": 1e9})]),
+    fading=st.sampled_from(
+        [
+            ("none", {}),
+            ("rician", {"rician_k": 0.0}),
+            ("rician", {"rician_k": 1e9}),
+            ("rician", {"rician_k": 1e-12}),
+            ("nakagami", {"nakagami_m": 0.5}),
+            ("nakagami", {"nakagami_m": 1e9}),
+        ]
+    ),
     bs=st.sampled_from([(4.0, 4.0), (4.25, 4.25), (100.0, 100.0), (math.nan, 0.0)]),
     seed=st.integers(0, 2**64 - 1),
 )
