@@ -134,7 +134,11 @@ impl ChannelParams {
         if self.alpha_db2 > MAX_ALPHA_DB2 {
             return Err(CoreError::invalid(
                 "alpha",
-                format!("must be <= {MAX_ALPHA_DB2:e} dB^2 (a {}-dB shadowing std), got {}", MAX_ALPHA_DB2.sqrt(), self.alpha_db2),
+                format!(
+                    "must be <= {MAX_ALPHA_DB2:e} dB^2 (a {}-dB shadowing std), got {}",
+                    MAX_ALPHA_DB2.sqrt(),
+                    self.alpha_db2
+                ),
             ));
         }
         check_positive("beta", self.beta_m)?;

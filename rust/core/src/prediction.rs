@@ -601,7 +601,10 @@ impl ChannelPredictor {
                 return Err(CoreError::invalid("X", format!("must be finite, row {i} is {p:?}")));
             }
             if !(y.is_finite() && y.abs() <= MAX_ABS_DB) {
-                return Err(CoreError::invalid("y", format!("must be finite with |y| <= {MAX_ABS_DB:e} dB, entry {i} is {y}")));
+                return Err(CoreError::invalid(
+                    "y",
+                    format!("must be finite with |y| <= {MAX_ABS_DB:e} dB, entry {i} is {y}"),
+                ));
             }
             h.push(checked_regressor("X", *p, self.config.base_station)?);
         }

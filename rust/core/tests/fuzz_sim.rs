@@ -80,7 +80,8 @@ fn floats(v: &[f64]) -> Value {
 /// A plausible value for `key`, drawn near the valid range but reaching past it on both sides,
 /// so that the checks of `Scenario::validated` and the simulator are both exercised.
 fn plausible(key: &'static str) -> BoxedStrategy<Value> {
-    let f = |lo: f64, hi: f64| prop_oneof![3 => (lo..hi).prop_map(Value::Float), 1 => nasty_f64().prop_map(Value::Float)];
+    let f =
+        |lo: f64, hi: f64| prop_oneof![3 => (lo..hi).prop_map(Value::Float), 1 => nasty_f64().prop_map(Value::Float)];
     let n = |lo: i64, hi: i64| prop_oneof![3 => (lo..hi).prop_map(Value::Int), 1 => (-2i64..3).prop_map(Value::Int)];
     let pt = |lo: f64, hi: f64| {
         prop_oneof![
@@ -121,8 +122,12 @@ fn plausible(key: &'static str) -> BoxedStrategy<Value> {
             Just(Value::List(vec![floats(&[-100.0, -100.0, 100.0, 100.0])])),
             Just(Value::List(vec![floats(&[0.0, 0.0, 4.0, 4.0])])),
             prop::collection::vec(
-                (-5.0..10.0f64, -5.0..10.0f64, 0.0..6.0f64, 0.0..6.0f64)
-                    .prop_map(|(x, y, w, h)| floats(&[x, y, x + w, y + h])),
+                (-5.0..10.0f64, -5.0..10.0f64, 0.0..6.0f64, 0.0..6.0f64).prop_map(|(x, y, w, h)| floats(&[
+                    x,
+                    y,
+                    x + w,
+                    y + h
+                ])),
                 0..3
             )
             .prop_map(Value::List),
@@ -154,8 +159,10 @@ fn plausible(key: &'static str) -> BoxedStrategy<Value> {
         }
         "threshold_db" => f(-120.0, 0.0).boxed(),
         "prior_fraction" => f(0.0, 0.2).boxed(),
-        "u_max" => f(0.0, 5.0).boxed(),
-        "action_type" => prop::sample::select(vec!["continuous", "discrete"]).prop_map(|s| Value::Str(s.into())).boxed(),
+        "u_max" | "gamma" | "gamma_final" => f(0.0, 5.0).boxed(),
+        "action_type" => {
+            prop::sample::select(vec!["continuous", "discrete"]).prop_map(|s| Value::Str(s.into())).boxed()
+        }
         "n_headings" | "n_speeds" | "planner_headings" | "planner_radii" => n(0, 9).boxed(),
         "max_episode_steps" => prop_oneof![n(1, 20), Just(Value::Int(i64::MAX)), Just(Value::Int(1 << 40))].boxed(),
         "refit_every" => n(0, 4).boxed(),
@@ -170,7 +177,6 @@ fn plausible(key: &'static str) -> BoxedStrategy<Value> {
         "reward_mode" => prop::sample::select(vec!["expected", "realized", "neg_trace_p", "best"])
             .prop_map(|s| Value::Str(s.into()))
             .boxed(),
-        "gamma" | "gamma_final" => f(0.0, 5.0).boxed(),
         "gamma_schedule" => prop::sample::select(vec!["constant", "exponential", "step", "cosine"])
             .prop_map(|s| Value::Str(s.into()))
             .boxed(),
@@ -178,10 +184,8 @@ fn plausible(key: &'static str) -> BoxedStrategy<Value> {
         "gamma_switch" => n(0, 10).boxed(),
         "truth_snr_db" => prop_oneof![
             Just(Value::None),
-            (2usize..6, 2usize..6, prop::collection::vec(-90.0..-20.0f64, 36)).prop_map(|(a, b, d)| Value::Array {
-                shape: vec![a, b],
-                data: d[..a * b].to_vec()
-            }),
+            (2usize..6, 2usize..6, prop::collection::vec(-90.0..-20.0f64, 36))
+                .prop_map(|(a, b, d)| Value::Array { shape: vec![a, b], data: d[..a * b].to_vec() }),
             prop::collection::vec(nasty_f64(), 4).prop_map(|d| Value::Array { shape: vec![2, 2], data: d }),
         ]
         .boxed(),
@@ -245,12 +249,22 @@ fn check_obs(sim: &Sim, obs: &Observation) {
     if let Some(g) = obs.gamma {
         entries.push(("gamma", g.to_vec()));
     }
-    assert_eq!(entries.len(), bounds.len(), "observation entries {:?}", bounds.iter().map(|b| b.name).collect::<Vec<_>>());
+    assert_eq!(
+        entries.len(),
+        bounds.len(),
+        "observation entries {:?}",
+        bounds.iter().map(|b| b.name).collect::<Vec<_>>()
+    );
     for ((name, v), b) in entries.iter().zip(&bounds) {
         assert_eq!(*name, b.name);
         assert_eq!(v.len(), b.low.len(), "{name}: length");
         for (i, x) in v.iter().enumerate() {
-            assert!(x.is_finite() && *x >= b.low[i] && *x <= b.high[i], "{name}[{i}] = {x} outside [{}, {}]", b.low[i], b.high[i]);
+            assert!(
+                x.is_finite() && *x >= b.low[i] && *x <= b.high[i],
+                "{name}[{i}] = {x} outside [{}, {}]",
+                b.low[i],
+                b.high[i]
+            );
         }
     }
 }
@@ -274,7 +288,10 @@ fn check_info(info: &Info) {
 fn small(s: &Scenario) -> bool {
     let ws = s.truth_workspace().unwrap();
     let k = s.n_prior().unwrap();
-    ws.n_cells() <= 4096 && k <= 400 && s.map_shape.0 * s.map_shape.1 <= 400 && s.planner_headings * s.planner_radii <= 64
+    ws.n_cells() <= 4096
+        && k <= 400
+        && s.map_shape.0 * s.map_shape.1 <= 400
+        && s.planner_headings * s.planner_radii <= 64
 }
 
 #[derive(Debug, Clone)]

@@ -487,7 +487,10 @@ impl PyBatchSim {
     }
 
     /// Resets sub-env i with `seeds[i]`; returns batched `(obs, infos)`.
-    fn reset<'py>(slf: &Bound<'py, Self>, seeds: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    fn reset<'py>(
+        slf: &Bound<'py, Self>,
+        seeds: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
         let py = slf.py();
         let mut this = exclusive(slf)?;
         let s = self::seeds("seeds", seeds, this.inner.num_envs())?;

@@ -446,7 +446,13 @@ fn format_bytes(b: f64) -> String {
         v /= 1024.0;
         u += 1;
     }
-    if u == 0 { format!("{v:.0} B") } else if v < 1e6 { format!("{v:.1} {}", UNITS[u]) } else { format!("{v:.3e} {}", UNITS[u]) }
+    if u == 0 {
+        format!("{v:.0} B")
+    } else if v < 1e6 {
+        format!("{v:.1} {}", UNITS[u])
+    } else {
+        format!("{v:.3e} {}", UNITS[u])
+    }
 }
 
 /// Names of the presets, in a fixed order.
@@ -828,12 +834,11 @@ impl Scenario {
     /// that sets it, computed in f64 from the raw fields (no overflow; unvalidated input gives
     /// any number, NaN included).
     fn truth_cells_estimate(&self) -> (f64, &'static str) {
-        match &self.truth {
-            Some(t) => ((t.nx as f64) * (t.ny as f64), "truth_snr_db"),
-            None => {
-                let n = |(lo, hi): (f64, f64)| ((hi - lo) / self.resolution_m).round().max(1.0);
-                (n(self.x_m) * n(self.y_m), "resolution")
-            }
+        if let Some(t) = &self.truth {
+            ((t.nx as f64) * (t.ny as f64), "truth_snr_db")
+        } else {
+            let n = |(lo, hi): (f64, f64)| ((hi - lo) / self.resolution_m).round().max(1.0);
+            (n(self.x_m) * n(self.y_m), "resolution")
         }
     }
 
@@ -1238,7 +1243,10 @@ mod tests {
         assert!(err("max_episode_step").unwrap_err().to_string().contains("\"max_episode_steps\""));
         assert!(err("mapshape").unwrap_err().to_string().contains("\"map_shape\""));
         let far = err("zzzzzzzzzz").unwrap_err().to_string();
-        assert!(far.contains("zzzzzzzzzz") && far.contains("Scenario.keys()") && !far.contains("did you mean"), "{far}");
+        assert!(
+            far.contains("zzzzzzzzzz") && far.contains("Scenario.keys()") && !far.contains("did you mean"),
+            "{far}"
+        );
         assert!(!err("q").unwrap_err().to_string().contains("did you mean"), "one letter matches anything");
     }
 
@@ -1272,7 +1280,10 @@ mod tests {
         let msg = err(vec![("resolution", Value::Float(0.05)), ("prior_fraction", Value::Float(0.5))]);
         assert!(msg.starts_with("invalid prior_fraction: needs") && msg.contains("Cholesky"), "{msg}");
         // The largest episode length that fits: fine.
-        Scenario::preset("paper_tracking").unwrap().with_overrides([("max_episode_steps", Value::Int(30_000))]).unwrap();
+        Scenario::preset("paper_tracking")
+            .unwrap()
+            .with_overrides([("max_episode_steps", Value::Int(30_000))])
+            .unwrap();
         // A batch: 16 GiB in all.
         let s = Scenario::preset("paper_tracking").unwrap().with_overrides([("max_episode_steps", Value::Int(20_000))]);
         let s = s.unwrap();
