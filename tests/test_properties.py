@@ -243,7 +243,7 @@ def measurements(draw_points, ys):
     params=st.fixed_dictionaries(
         {},
         optional={
-            "theta": st.sampled_from([(-12.89, 3.0), (0.0, 0.0), (1e300, 0.0)]),
+            "theta": st.sampled_from([(-12.89, 3.0), (0.0, 0.0), (1e300, 0.0), (-12.89, 1e300)]),
             "alpha": st.sampled_from([1e-300, 1e-9, 4.0, 1e300, math.nan]),
             "beta": st.sampled_from([1e-300, 1e-6, 10.0, 1e6, 1e300, -1.0]),
             "noise_var": st.sampled_from([0.0, 1e-12, 1.0, 1e300, -1.0]),
@@ -260,6 +260,14 @@ def measurements(draw_points, ys):
     queries=[(2.0, 2.0)],
 )
 @example(points=[], ys=[-50.0] * 12, dup=False, on_bs=False, params={}, queries=[(2.0, 2.0)])
+@example(  # a given theta of 1e300 made the estimated alpha and the variance infinite (now bounded)
+    points=[(0.0, 0.0), (0.0, 6.9), (12.4, 11.5)],
+    ys=[-20.0] * 12,
+    dup=False,
+    on_bs=False,
+    params={"theta": (1e300, 1e-300)},
+    queries=[(1e300, -1.0)],
+)
 def test_predictor_fit_add_predict(points, ys, dup, on_bs, params, queries):
     if dup and points:
         points = [*points, points[0]]

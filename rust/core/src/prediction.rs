@@ -55,7 +55,7 @@
 
 use rayon::prelude::*;
 
-use crate::channel::{MAX_ABS_DB, checked_regressor, correlation};
+use crate::channel::{MAX_ABS_DB, MAX_ALPHA_DB2, MAX_N_PL, checked_regressor, correlation};
 use crate::error::{CoreError, Result, check_finite, check_non_negative, check_positive};
 use crate::estimation::{estimate_beta_ml, gls};
 use crate::geometry::{Point, dist};
@@ -130,17 +130,33 @@ impl PredictorConfig {
     pub fn validated(self) -> Result<Self> {
         check_finite("base_station", self.base_station[0])?;
         check_finite("base_station", self.base_station[1])?;
+        // The bounds of the channel model (`channel::MAX_*`): outputs stay finite.
         if let Some(t) = self.theta {
-            check_finite("theta", t[0])?;
+            crate::channel::check_db("theta", t[0])?;
             check_finite("theta", t[1])?;
+            if t[1].abs() > MAX_N_PL {
+                return Err(CoreError::invalid(
+                    "theta",
+                    format!("n_pl = theta[1] must be in [-{MAX_N_PL}, {MAX_N_PL}], got {}", t[1]),
+                ));
+            }
         }
         if let Some(a) = self.alpha_db2 {
             check_positive("alpha", a)?;
+            if a > MAX_ALPHA_DB2 {
+                return Err(CoreError::invalid("alpha", format!("must be <= {MAX_ALPHA_DB2:e} dB^2, got {a}")));
+            }
         }
         if let Some(b) = self.beta_m {
             check_positive("beta", b)?;
         }
         check_non_negative("noise_var", self.noise_var_db2)?;
+        if self.noise_var_db2 > MAX_ALPHA_DB2 {
+            return Err(CoreError::invalid(
+                "noise_var",
+                format!("must be <= {MAX_ALPHA_DB2:e} dB^2, got {}", self.noise_var_db2),
+            ));
+        }
         Ok(self)
     }
 }

@@ -6,7 +6,7 @@
 //!
 //! The property: every input is accepted with finite outputs inside the declared bounds, or
 //! rejected with a `CoreError` (an `InvalidParameter` must name a key or argument). A panic
-//! fails the test. Budget: `PROPTEST_CASES` (default [`DEFAULT_CASES`], about 30 s in the
+//! fails the test. Budget: `PROPTEST_CASES` (default [`DEFAULT_CASES`], about 12 s in the
 //! debug profile of `make test-rust`). Found cases are pinned below as named `#[test]`s; the
 //! proptest regression file beside this one replays the failures proptest saved.
 
@@ -16,7 +16,7 @@ use commaware_core::sim::{Action, ActionType, Info, Observation, Scenario, Sim, 
 use proptest::prelude::*;
 
 /// Cases of each property when `PROPTEST_CASES` is unset.
-const DEFAULT_CASES: u32 = 96;
+const DEFAULT_CASES: u32 = 256;
 
 fn cases() -> u32 {
     std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(DEFAULT_CASES)
