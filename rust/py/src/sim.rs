@@ -276,10 +276,20 @@ fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
     }
 }
 
-/// The receding-horizon options of `planner_action` (`horizon = 1`: the greedy planner).
-fn horizon(horizon: i64, beam_width: i64) -> PyResult<HorizonConfig> {
+/// `planner_action` of one sim (GIL released): `horizon = 1` is the greedy planner.
+fn plan_action<'py>(
+    py: Python<'py>,
+    sim: &Sim,
+    objective: &str,
+    gamma: Option<f64>,
+    horizon: i64,
+    beam_width: i64,
+) -> PyResult<Bound<'py, PyAny>> {
     let n = |name: &str, v: i64| usize::try_from(v).map_err(|_| invalid(name, format!("must be >= 1, got {v}")));
-    core(HorizonConfig { horizon: n("horizon", horizon)?, beam_width: n("beam_width", beam_width)? }.validated())
+    let hz =
+        core(HorizonConfig { horizon: n("horizon", horizon)?, beam_width: n("beam_width", beam_width)? }.validated())?;
+    let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
+    action_to_py(py, a)
 }
 
 fn bounds_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> {
@@ -402,10 +412,7 @@ impl PySim {
         horizon: i64,
         beam_width: i64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let hz = self::horizon(horizon, beam_width)?;
-        let sim = &self.inner;
-        let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
-        action_to_py(py, a)
+        plan_action(py, &self.inner, objective, gamma, horizon, beam_width)
     }
 
     /// Everything the renderer draws, as a dict of arrays (the truth included).
@@ -513,10 +520,7 @@ impl PyBatchSim {
         horizon: i64,
         beam_width: i64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let hz = self::horizon(horizon, beam_width)?;
-        let sim = core(self.inner.sim(index))?;
-        let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
-        action_to_py(py, a)
+        plan_action(py, core(self.inner.sim(index))?, objective, gamma, horizon, beam_width)
     }
 
     /// The render state of sub-env `index`.
