@@ -1,8 +1,9 @@
 """The native batched environment: ``gymnasium.make_vec(id, n, vectorization_mode="vector_entry_point")``.
 
-All sub-environments step in Rust (``commaware._core.BatchSim``) in parallel on a rayon pool
-owned by the batch, with the GIL released. Each sub-environment has its own random streams,
-so results are bit-identical for any ``num_threads``.
+All sub-environments step in Rust (``commaware._core.BatchSim``) in parallel, on the calling
+thread and a rayon pool owned by the batch (started in each process on first use, so a batch
+also works in a forked child), with the GIL released. Each sub-environment has its own random
+streams, so results are bit-identical for any ``num_threads``.
 
 - **Autoreset**: ``AutoresetMode.SAME_STEP``. When a sub-env ends (truncation at
   ``max_episode_steps``; the envs never terminate), the same ``step`` call resets it and
@@ -61,7 +62,8 @@ class _NativeVectorEnv(VectorEnv):
         num_envs: number of sub-environments.
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns one frame per sub-env).
         scenario: a preset name or a ``commaware.Scenario``.
-        num_threads: size of the batch's rayon pool (``None``: one per core); results do not depend on it.
+        num_threads: threads stepping the batch, the calling one included (``None``: one per core);
+            results do not depend on it.
         **overrides: scenario keys, as for the single env (``max_episode_steps`` truncates here).
         """
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -87,7 +89,7 @@ class _NativeVectorEnv(VectorEnv):
 
     @property
     def num_threads(self) -> int:
-        """Threads of the batch's rayon pool."""
+        """Threads stepping the batch (the calling one included)."""
         return self._batch.num_threads
 
     def reset(

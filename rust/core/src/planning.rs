@@ -30,15 +30,13 @@
 //! - Ties are broken deterministically: the first candidate in the order above wins (staying,
 //!   then shorter steps, then smaller headings); refinement probes in the order heading +,
 //!   heading -, radius +, radius -, and moves only on a strict improvement.
-//! - Candidate values are computed in parallel (rayon) but compared sequentially in the fixed
-//!   order, so the result does not depend on the thread count.
+//! - Candidate values are computed and compared in the fixed order on the calling thread (no
+//!   thread pool, so planners also work in a forked child: README, design notes).
 //!
 //! # Cost of one decision
 //! `n_candidates + 4 REFINE_ROUNDS` objective evaluations at most (65 + 64 by default):
 //! O(k^2) each for `Chnl`, `Tgt`, `Tot` (one triangular solve per position), O(kM) for
 //! `ChnlOptimal` (M belief cells), O(1) for `Unaware`.
-
-use rayon::prelude::*;
 
 use crate::channel::{MIN_BS_DISTANCE_M, checked_regressor};
 use crate::error::{CoreError, Result, check_all_finite, check_finite, check_non_negative, check_positive};
@@ -141,11 +139,12 @@ pub fn candidate_controls(cfg: &PlannerConfig) -> Vec<[f64; 2]> {
 
 /// Greedy one-step planner (Eq. 13, 20, 21) in the workspace: maximises `objective(q + u)`
 /// over the candidates with `q + u` in W_f, then refines (if `cfg.refine`).
-/// `robot` must be in W_f (so staying put is always feasible). The objective is evaluated at
-/// many points in parallel; see [`greedy_batch`] for objectives that are cheaper in batches.
+/// `robot` must be in W_f (so staying put is always feasible). The objective is evaluated
+/// point by point on the calling thread; see [`greedy_batch`] for objectives that are
+/// cheaper in batches.
 pub fn greedy<F>(ws: &Workspace, robot: Point, cfg: &PlannerConfig, objective: F) -> Result<Plan>
 where
-    F: Fn(Point) -> Result<f64> + Sync,
+    F: Fn(Point) -> Result<f64>,
 {
     ws.check_free("robot", robot)?;
     greedy_constrained(robot, cfg, |p| ws.is_free(p), objective)
@@ -156,11 +155,10 @@ where
 pub fn greedy_constrained<A, F>(robot: Point, cfg: &PlannerConfig, admissible: A, objective: F) -> Result<Plan>
 where
     A: Fn(Point) -> bool,
-    F: Fn(Point) -> Result<f64> + Sync,
+    F: Fn(Point) -> Result<f64>,
 {
     greedy_batch(robot, cfg, admissible, |pts: &[Point]| {
-        let values: Vec<Result<f64>> = pts.par_iter().map(|q| objective(*q)).collect();
-        values.into_iter().collect() // the first error in candidate order
+        pts.iter().map(|q| objective(*q)).collect() // the first error in candidate order
     })
 }
 

@@ -53,8 +53,6 @@
 //! **beta** is given or estimated by [`crate::estimation::estimate_beta_ml`] (profile
 //! likelihood) at every fit/refit; adding a measurement keeps it.
 
-use rayon::prelude::*;
-
 use crate::channel::{checked_regressor, correlation};
 use crate::error::{CoreError, Result, check_finite, check_non_negative, check_positive};
 use crate::estimation::{estimate_beta_ml, gls};
@@ -538,8 +536,9 @@ impl Belief {
         self.rows += 1;
     }
 
-    /// Recomputes every row from `model`, O(k^2 M), block by block (parallel over blocks; each
-    /// block's k rows stay in cache). The same [`Belief::append_row`] as k calls of [`Belief::push_row`].
+    /// Recomputes every row from `model`, O(k^2 M), block by block (each block's k rows stay
+    /// in cache; on the calling thread, no pool: README, design notes). The same
+    /// [`Belief::append_row`] as k calls of [`Belief::push_row`].
     fn rebuild(&mut self, model: &Model) {
         let k = model.k();
         // Room for k / 2 more rows: adds after a fit do not re-lay out at once (the unused tail
@@ -547,15 +546,13 @@ impl Belief {
         let cap = k + (k / 2).max(16);
         let mut w = vec![0.0; self.blocks() * cap * BLOCK];
         let mut acc = vec![[0.0; 4]; self.m()];
-        let cells: Vec<&[Point]> = self.points.chunks(BLOCK).collect();
-        w.par_chunks_exact_mut(cap * BLOCK).zip(acc.par_chunks_mut(BLOCK)).zip(cells).for_each(
-            |((blk, acc), cells)| {
-                for i in 0..k {
-                    let row = NewRow { y_w: model.y_w[i], h_w: model.h_w[i] };
-                    Self::append_row(blk, acc, cells, model.points[i], model.beta_m, model.chol.row(i), &row);
-                }
-            },
-        );
+        let cells = self.points.chunks(BLOCK);
+        for ((blk, acc), cells) in w.chunks_exact_mut(cap * BLOCK).zip(acc.chunks_mut(BLOCK)).zip(cells) {
+            for i in 0..k {
+                let row = NewRow { y_w: model.y_w[i], h_w: model.h_w[i] };
+                Self::append_row(blk, acc, cells, model.points[i], model.beta_m, model.chol.row(i), &row);
+            }
+        }
         self.w = w;
         self.acc = acc;
         self.cap = cap;
@@ -881,7 +878,7 @@ impl ChannelPredictor {
 
     /// [`predict`](Self::predict) at many points, O(k^2) each: forward substitutions four
     /// points per pass over the factor for a few points, the belief-grid kernel (blocks of 16
-    /// points, parallel over blocks) for 8 or more. Deterministic; the two paths agree to rounding, not bit for bit.
+    /// points) for 8 or more. Deterministic; the two paths agree to rounding, not bit for bit.
     pub fn predict_many(&self, qs: &[Point]) -> Result<(Vec<f64>, Vec<f64>)> {
         let m = self.model()?;
         let est = self.theta_estimated();
@@ -1030,11 +1027,12 @@ impl ChannelPredictor {
         self.avg_after(c, weights)
     }
 
-    /// [`averaged_variance_after`](Self::averaged_variance_after) for many candidates
-    /// (parallel over candidates; deterministic).
+    /// [`averaged_variance_after`](Self::averaged_variance_after) for many candidates, in
+    /// order, on the calling thread (no thread pool: safe in a forked child; README, design
+    /// notes).
     pub fn averaged_variance_after_many(&self, cs: &[Point], weights: Option<&[bool]>) -> Result<Vec<f64>> {
         self.check_weights(weights)?;
-        cs.par_iter().map(|c| self.avg_after(*c, weights)).collect()
+        cs.iter().map(|c| self.avg_after(*c, weights)).collect()
     }
 
     fn avg_after(&self, c: Point, weights: Option<&[bool]>) -> Result<f64> {

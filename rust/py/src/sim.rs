@@ -447,7 +447,7 @@ impl PyBatchSim {
         self.inner.num_envs()
     }
 
-    /// Threads of the batch's pool.
+    /// Threads that step the batch (the calling one included).
     #[getter]
     fn num_threads(&self) -> usize {
         self.inner.num_threads()

@@ -1,11 +1,21 @@
-//! [`BatchSim`]: many [`Sim`]s stepped in parallel on an owned rayon pool.
+//! [`BatchSim`]: many [`Sim`]s stepped in parallel, the calling thread taking a share.
 //!
 //! Every sub-environment has its own random streams, so the results are bit-identical for
 //! any number of threads. Autoreset is "same step": a sub-env that reaches
 //! `max_episode_steps` is reset inside the same [`BatchSim::step`] call with its next seed,
 //! and the step's own observation and info are returned as the final ones.
+//!
+//! # Threads and `fork`
+//! With `num_threads = n`, the sub-envs are split into n contiguous chunks; the calling
+//! thread steps the first and `n - 1` threads of the batch's own rayon pool the others, and
+//! whoever finishes first helps with the rest (claims are atomic, one per sub-env). `n = 1`
+//! runs on the calling thread with no pool. The pool is started on the first parallel call
+//! in each process: a batch inherited across `fork` (whose pool threads do not exist in the
+//! child) starts a new one and never touches the old (README, design notes).
 
-use rayon::prelude::*;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::{ThreadPool, ThreadPoolBuilder};
 
 use super::{Action, Info, Observation, Scenario, Sim, Step};
@@ -27,22 +37,61 @@ pub struct BatchStep {
 /// `n` environments of one scenario, stepped in parallel.
 pub struct BatchSim {
     sims: Vec<Sim>,
-    pool: ThreadPool,
+    num_threads: usize,
+    workers: Option<Workers>,
     max_episode_steps: usize,
+}
+
+/// The batch's pool threads and the process that started them.
+struct Workers {
+    pid: u32,
+    pool: ThreadPool,
 }
 
 impl std::fmt::Debug for BatchSim {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("BatchSim")
             .field("num_envs", &self.sims.len())
-            .field("num_threads", &self.pool.current_num_threads())
+            .field("num_threads", &self.num_threads)
             .finish_non_exhaustive()
     }
 }
 
+/// rayon's default: `RAYON_NUM_THREADS` if set and positive, else one per core.
+fn default_num_threads() -> usize {
+    std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get))
+}
+
+/// The pool of `threads` threads of this process, started on first use.
+///
+/// A pool inherited across `fork` is forgotten, never dropped nor used: its threads do not
+/// exist in the child, so a job sent to it never runs. Dropping it would not wait for them
+/// (rayon never joins its threads), but it would tell each worker to terminate, which locks
+/// that worker's sleep mutex, and one held by a vanished thread at the fork stays locked. The
+/// registry is kept alive by the (vanished) workers anyway; forgetting leaks only the handle.
+fn pool(workers: &mut Option<Workers>, threads: usize) -> Result<&ThreadPool> {
+    let pid = std::process::id();
+    if workers.as_ref().is_some_and(|w| w.pid != pid) {
+        std::mem::forget(workers.take());
+    }
+    if workers.is_none() {
+        let pool = ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("commaware-batch-{i}"))
+            .build()
+            .map_err(|e| CoreError::InvalidState(format!("cannot start the thread pool: {e}")))?;
+        *workers = Some(Workers { pid, pool });
+    }
+    Ok(&workers.as_ref().expect("started above").pool)
+}
+
 impl BatchSim {
-    /// `num_envs` copies of `scenario` on a pool of `num_threads` threads (`None`: one per core).
-    /// Sub-envs truncate at `scenario.max_episode_steps`.
+    /// `num_envs` copies of `scenario`, stepped by `num_threads` threads (`None`: one per core,
+    /// or `RAYON_NUM_THREADS`). Sub-envs truncate at `scenario.max_episode_steps`.
     pub fn new(scenario: Scenario, num_envs: usize, num_threads: Option<usize>) -> Result<Self> {
         if !(1..=MAX_ENVS).contains(&num_envs) {
             return Err(CoreError::invalid("num_envs", format!("must be in 1..={MAX_ENVS}, got {num_envs}")));
@@ -54,11 +103,49 @@ impl BatchSim {
         let max_episode_steps = first.scenario().max_episode_steps;
         let mut sims: Vec<Sim> = (1..num_envs).map(|_| first.replicate()).collect();
         sims.insert(0, first);
-        let pool = ThreadPoolBuilder::new()
-            .num_threads(num_threads.unwrap_or(0))
-            .build()
-            .map_err(|e| CoreError::InvalidState(format!("cannot start the thread pool: {e}")))?;
-        Ok(Self { sims, pool, max_episode_steps })
+        let num_threads = num_threads.unwrap_or_else(default_num_threads);
+        Ok(Self { sims, num_threads, workers: None, max_episode_steps })
+    }
+
+    /// `f(i, sub-env i)` for every sub-env, results in sub-env order (see the module docs).
+    fn map_sims<T, F>(&mut self, f: F) -> Result<Vec<T>>
+    where
+        T: Send,
+        F: Fn(usize, &mut Sim) -> T + Sync,
+    {
+        let n = self.sims.len();
+        let threads = self.num_threads.min(n);
+        if threads == 1 {
+            return Ok(self.sims.iter_mut().enumerate().map(|(i, s)| f(i, s)).collect());
+        }
+        let pool = pool(&mut self.workers, threads - 1)?;
+        // Participant p steps chunk p, then helps with chunks p + 1, p + 2, ... (mod threads).
+        let chunk = n.div_ceil(threads);
+        let claims: Vec<(AtomicUsize, usize)> =
+            (0..threads).map(|c| (AtomicUsize::new(c * chunk), ((c + 1) * chunk).min(n))).collect();
+        let sims: Vec<Mutex<&mut Sim>> = self.sims.iter_mut().map(Mutex::new).collect();
+        let results: Vec<Mutex<Option<T>>> = (0..n).map(|_| Mutex::new(None)).collect();
+        let work = |p: usize| {
+            for (next, end) in (0..threads).map(|j| &claims[(p + j) % threads]) {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= *end {
+                        break;
+                    }
+                    // Uncontended: sub-env i is claimed once.
+                    let r = f(i, &mut sims[i].lock().expect("claimed once"));
+                    *results[i].lock().expect("claimed once") = Some(r);
+                }
+            }
+        };
+        let work = &work;
+        pool.in_place_scope(|scope| {
+            for p in 1..threads {
+                scope.spawn(move |_| work(p));
+            }
+            work(0); // on the calling thread
+        });
+        Ok(results.into_iter().map(|r| r.into_inner().expect("no panic").expect("every sub-env ran")).collect())
     }
 
     /// Number of sub-environments.
@@ -66,9 +153,9 @@ impl BatchSim {
         self.sims.len()
     }
 
-    /// Threads of the pool.
+    /// Threads that step the batch (the calling thread and `num_threads - 1` pool threads).
     pub fn num_threads(&self) -> usize {
-        self.pool.current_num_threads()
+        self.num_threads
     }
 
     /// Sub-environment `i`.
@@ -87,8 +174,7 @@ impl BatchSim {
     /// Resets sub-env i with `seeds[i]`, in parallel.
     pub fn reset(&mut self, seeds: &[u64]) -> Result<Vec<(Observation, Info)>> {
         self.check_len("seeds", seeds.len())?;
-        let sims = &mut self.sims;
-        self.pool.install(|| sims.par_iter_mut().zip(seeds).map(|(s, &seed)| s.reset(seed)).collect())
+        self.map_sims(|i, s| s.reset(seeds[i]))?.into_iter().collect()
     }
 
     /// Steps sub-env i with `actions[i]`, in parallel; a sub-env reaching `max_episode_steps`
@@ -107,22 +193,76 @@ impl BatchSim {
             }
         }
         let max = self.max_episode_steps;
-        let sims = &mut self.sims;
-        self.pool.install(|| {
-            sims.par_iter_mut()
-                .zip(actions)
-                .zip(next_seeds)
-                .map(|((s, a), &seed)| {
-                    let mut step = s.step(*a)?;
-                    if s.t() < max {
-                        return Ok(BatchStep { step, last: None });
-                    }
-                    let (obs, info) = s.reset(seed)?;
-                    step.truncated = true;
-                    let last = (std::mem::replace(&mut step.obs, obs), std::mem::replace(&mut step.info, info));
-                    Ok(BatchStep { step, last: Some(last) })
-                })
-                .collect()
-        })
+        let out = self.map_sims(|i, s| {
+            let mut step = s.step(actions[i])?;
+            if s.t() < max {
+                return Ok(BatchStep { step, last: None });
+            }
+            let (obs, info) = s.reset(next_seeds[i])?;
+            step.truncated = true;
+            let last = (std::mem::replace(&mut step.obs, obs), std::mem::replace(&mut step.info, info));
+            Ok(BatchStep { step, last: Some(last) })
+        })?;
+        out.into_iter().collect() // the first error in sub-env order
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::{Duration, Instant};
+
+    use super::*;
+    use crate::sim::Value;
+
+    fn scenario() -> Scenario {
+        Scenario::preset("paper_tracking")
+            .unwrap()
+            .with_overrides(vec![("map_shape", Value::Int(8)), ("max_episode_steps", Value::Int(3))])
+            .unwrap()
+    }
+
+    #[test]
+    fn every_split_of_the_sub_envs_gives_the_one_thread_results() {
+        // 5 sub-envs on 1..=6 threads: uneven chunks, an empty one, more threads than envs.
+        let seeds: Vec<u64> = (0..5).collect();
+        let next: Vec<u64> = (10..15).collect();
+        let a: Vec<Action> = (0..5).map(|i| Action::Continuous([0.3 * f64::from(i) - 0.6, 0.7])).collect();
+        let run = |threads| {
+            let mut b = BatchSim::new(scenario(), 5, Some(threads)).unwrap();
+            let first = b.reset(&seeds).unwrap();
+            (first, (0..4).map(|_| b.step(&a, &next).unwrap()).collect::<Vec<_>>())
+        };
+        let one = run(1);
+        for threads in 2..=6 {
+            assert!(run(threads) == one, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn a_pool_started_by_another_process_is_replaced_not_used() {
+        let scenario = scenario();
+        let (seeds, next, a) = ([1, 2, 3], [4, 5, 6], [Action::Continuous([0.5, 0.5]); 3]);
+        let mut b = BatchSim::new(scenario.clone(), 3, Some(3)).unwrap();
+        assert!(b.workers.is_none(), "the pool starts on first use");
+        let first = b.reset(&seeds).unwrap();
+        assert_eq!(b.workers.as_ref().unwrap().pid, std::process::id());
+        // As after a fork: a pool from another process, here one whose only thread is busy
+        // for 20 s, so a step sent to it would take that long.
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let stale = ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        stale.spawn(move || {
+            let _ = rx.recv_timeout(Duration::from_secs(20));
+        });
+        b.workers = Some(Workers { pid: std::process::id().wrapping_add(1), pool: stale });
+        let t0 = Instant::now();
+        let steps: Vec<Vec<BatchStep>> = (0..4).map(|_| b.step(&a, &next).unwrap()).collect();
+        assert!(t0.elapsed() < Duration::from_secs(10), "the stale pool was used");
+        assert_eq!(b.workers.as_ref().unwrap().pid, std::process::id());
+        drop(tx);
+        // Same results as on one thread (no pool at all).
+        let mut one = BatchSim::new(scenario, 3, Some(1)).unwrap();
+        assert_eq!(one.reset(&seeds).unwrap(), first);
+        assert_eq!((0..4).map(|_| one.step(&a, &next).unwrap()).collect::<Vec<_>>(), steps);
+        assert!(one.workers.is_none());
     }
 }
