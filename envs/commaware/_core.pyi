@@ -337,7 +337,8 @@ class Sim:
 
 @final
 class BatchSim:
-    """``num_envs`` environments stepped in parallel (rayon pool of ``num_threads``, GIL released)."""
+    """``num_envs`` environments stepped in parallel, GIL released: the caller plus a pool of
+    ``num_threads - 1`` threads owned by the batch (recreated after a fork)."""
 
     def __new__(cls, scenario: Scenario, num_envs: int, num_threads: int | None = None) -> BatchSim: ...
     @property
