@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
             "",
             "| quantity | value |",
             "|---|---|",
-            f"| VectorEnv.step calls | {r['steps']:,} ({r['env_steps']:,} env steps, {a.num_envs} sub-envs) |",
+            f"| VectorEnv.step calls | {r['steps']:,} ({r['env_steps']:,} env steps, {a.num_envs} sub-env(s)) |",
             f"| episodes ended (autoreset) | {r['episodes']:,}, plus a reset(seed) every {a.reset_every:,} steps |",
             f"| wall time | {r['seconds']:.0f} s ({r['seconds'] / r['env_steps'] * 1e6:.1f} us per env step) |",
             f"| RSS start / after 10 % / end / max | {r['rss_start'] / mib:.1f} / {r['rss_after_warmup'] / mib:.1f} / "

@@ -8,7 +8,9 @@
 //! rejected with a `CoreError` (an `InvalidParameter` must name a key or argument). A panic
 //! fails the test. Budget: `PROPTEST_CASES` (default [`DEFAULT_CASES`], about 12 s in the
 //! debug profile of `make test-rust`). Found cases are pinned below as named `#[test]`s; the
-//! proptest regression file beside this one replays the failures proptest saved.
+//! proptest regression file beside this one replays the failures proptest saved. A longer run:
+//! `PROPTEST_CASES=20000 cargo test --release -p commaware-core --test fuzz_sim` (~75 s);
+//! `FUZZ_STATS=1` prints each case's verdict (accepted / the rejection) to stderr.
 
 use commaware_core::CoreError;
 use commaware_core::planning::HorizonConfig;
