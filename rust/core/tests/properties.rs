@@ -157,20 +157,17 @@ fn near_singular_appends_are_a_clear_error_or_correct() {
             let mut p = ChannelPredictor::new(cfg).unwrap();
             p.fit(&pts, &ys).unwrap();
             let x = [1.0 + gap, 1.0];
-            match p.add(x, -50.5) {
-                Err(e) => {
-                    assert_eq!(noise, 0.0, "a nugget makes every append well-posed: {e}");
-                    assert!(e.to_string().starts_with("invalid x: duplicate position"), "{e}");
-                    assert_eq!(p.n_measurements(), 3);
-                }
-                Ok(()) => {
-                    let mut r = ChannelPredictor::new(cfg).unwrap();
-                    r.fit(&[pts[0], pts[1], pts[2], x], &[ys[0], ys[1], ys[2], -50.5]).unwrap();
-                    for q in [[1.0, 1.0], [3.0, 3.0]] {
-                        let (a, b) = (p.predict(q).unwrap(), r.predict(q).unwrap());
-                        assert!(a.0.is_finite() && a.1 >= 0.0);
-                        assert!((a.0 - b.0).abs() <= 1e-8 && (a.1 - b.1).abs() <= 1e-8, "{a:?} vs {b:?}");
-                    }
+            if let Err(e) = p.add(x, -50.5) {
+                assert_eq!(noise, 0.0, "a nugget makes every append well-posed: {e}");
+                assert!(e.to_string().starts_with("invalid x: duplicate position"), "{e}");
+                assert_eq!(p.n_measurements(), 3);
+            } else {
+                let mut r = ChannelPredictor::new(cfg).unwrap();
+                r.fit(&[pts[0], pts[1], pts[2], x], &[ys[0], ys[1], ys[2], -50.5]).unwrap();
+                for q in [[1.0, 1.0], [3.0, 3.0]] {
+                    let (a, b) = (p.predict(q).unwrap(), r.predict(q).unwrap());
+                    assert!(a.0.is_finite() && a.1 >= 0.0);
+                    assert!((a.0 - b.0).abs() <= 1e-8 && (a.1 - b.1).abs() <= 1e-8, "{a:?} vs {b:?}");
                 }
             }
         }
