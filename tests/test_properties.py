@@ -459,3 +459,32 @@ def test_busy_error_from_a_vector_env():
     for t in threads:
         t.join(timeout=120)
     assert all("in use by another thread" in str(e) for e in seen)
+
+
+def test_one_predictor_from_two_threads_is_a_clear_error_never_a_crash():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0.0, 50.0, (400, 2))
+    y = rng.uniform(-80.0, -40.0, 400)
+    pred = commaware.ChannelPredictor((30.3, 30.7), alpha=4.0, beta=10.0, noise_var=1.0)
+    bad: list[BaseException] = []
+
+    def work(i: int) -> None:
+        for j in range(20):
+            try:
+                if i == 0:
+                    pred.fit(X, y)
+                else:
+                    mean, _ = pred.predict(X[:50] + 0.1 * j)
+                    finite(mean, "mean")
+            except commaware.InvalidStateError as e:
+                if "is in use by another thread" not in str(e) and "fit" not in str(e):
+                    bad.append(e)
+            except BaseException as e:
+                bad.append(e)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert not bad, bad

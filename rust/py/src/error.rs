@@ -62,11 +62,31 @@ pub fn invalid(name: &str, reason: impl std::fmt::Display) -> PyErr {
 
 /// The error of a call on an object another thread is using (its method runs with the GIL
 /// released, so a second thread can call in): an [`InvalidStateError`], never a crash.
-pub fn busy(what: &str) -> PyErr {
+pub fn busy((noun, class): (&str, &str)) -> PyErr {
     InvalidStateError::new_err(format!(
-        "{what} is in use by another thread (a call on it is running with the GIL released); one {what} must \
-         not be used from two threads at once: give each thread its own, or use the vector env"
+        "this {noun} ({class}) is in use by another thread (one of its calls is running with the GIL released): \
+         one {noun} must not be used from two threads at once; give each thread its own, or use the vector env"
     ))
+}
+
+/// The object for a call that reads it; [`busy`] while another thread steps or resets it.
+pub fn shared<'py, T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False> + Named>(
+    slf: &Bound<'py, T>,
+) -> PyResult<PyRef<'py, T>> {
+    slf.try_borrow().map_err(|_| busy(T::WHAT))
+}
+
+/// The object for a call that changes it; [`busy`] while another thread uses it.
+pub fn exclusive<'py, T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False> + Named>(
+    slf: &Bound<'py, T>,
+) -> PyResult<PyRefMut<'py, T>> {
+    slf.try_borrow_mut().map_err(|_| busy(T::WHAT))
+}
+
+/// What the [`busy`] error calls an object.
+pub trait Named {
+    /// The noun and the class name, e.g. `("environment", "commaware._core.Sim")`.
+    const WHAT: (&'static str, &'static str);
 }
 
 /// Registers the exception classes on the module.

@@ -6,7 +6,7 @@ use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayLike2, PyReadonlyArr
 use pyo3::prelude::*;
 
 use crate::convert;
-use crate::error::{core, invalid};
+use crate::error::{Named, core, exclusive, invalid, shared};
 use crate::geometry::PyWorkspace;
 
 /// Incremental kriging predictor of the SNR [dB] (Eq. 7; variance Eq. 11 if theta is given,
@@ -70,21 +70,24 @@ impl PyChannelPredictor {
     /// the parameters that were not given.
     #[allow(non_snake_case)]
     fn fit(
-        &mut self,
-        py: Python<'_>,
+        slf: &Bound<'_, Self>,
         X: PyArrayLike2<'_, f64, AllowTypeChange>,
         y: PyArrayLike1<'_, f64, AllowTypeChange>,
     ) -> PyResult<()> {
+        let py = slf.py();
         let pts = convert::points("X", &X)?;
         let y = convert::vector("y", &y, Some(pts.len()))?;
-        let inner = &mut self.inner;
+        let mut this = exclusive(slf)?;
+        let inner = &mut this.inner;
         core(py.detach(|| inner.fit(&pts, &y)))
     }
 
     /// One more measurement `y_i` [dB] at `x` `(2,)` [m], incremental (beta held).
-    fn add(&mut self, py: Python<'_>, x: PyArrayLike1<'_, f64, AllowTypeChange>, y_i: f64) -> PyResult<()> {
+    fn add(slf: &Bound<'_, Self>, x: PyArrayLike1<'_, f64, AllowTypeChange>, y_i: f64) -> PyResult<()> {
+        let py = slf.py();
         let q = convert::vector("x", &x, Some(2))?;
-        let inner = &mut self.inner;
+        let mut this = exclusive(slf)?;
+        let inner = &mut this.inner;
         core(py.detach(|| inner.add([q[0], q[1]], y_i)))
     }
 
@@ -95,8 +98,10 @@ impl PyChannelPredictor {
     }
 
     /// Re-estimates beta (if not given) and rebuilds the factorisation.
-    fn refit(&mut self, py: Python<'_>) -> PyResult<()> {
-        let inner = &mut self.inner;
+    fn refit(slf: &Bound<'_, Self>) -> PyResult<()> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let inner = &mut this.inner;
         core(py.detach(|| inner.refit()))
     }
 
@@ -140,31 +145,36 @@ impl PyChannelPredictor {
     /// `(mean [dB], var [dB^2])`, each `(m,)`, at the points `Q` `(m, 2)`.
     #[allow(non_snake_case)]
     fn predict<'py>(
-        &self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         Q: PyArrayLike2<'py, f64, AllowTypeChange>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let py = slf.py();
         let pts = convert::points("Q", &Q)?;
-        let (m, v) = core(py.detach(|| self.inner.predict_many(&pts)))?;
+        let this = shared(slf)?;
+        let inner = &this.inner;
+        let (m, v) = core(py.detach(|| inner.predict_many(&pts)))?;
         Ok((convert::to_py1(py, m), convert::to_py1(py, v)))
     }
 
     /// P(SNR(q) >= threshold_db) = Q((T - mean) / std) at the points `Q` `(m, 2)`, `(m,)`.
     #[allow(non_snake_case)]
     fn connection_probability<'py>(
-        &self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         Q: PyArrayLike2<'py, f64, AllowTypeChange>,
         threshold_db: f64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let py = slf.py();
         let pts = convert::points("Q", &Q)?;
-        let p = core(py.detach(|| self.inner.connection_probabilities(&pts, threshold_db)))?;
+        let this = shared(slf)?;
+        let inner = &this.inner;
+        let p = core(py.detach(|| inner.connection_probabilities(&pts, threshold_db)))?;
         Ok(convert::to_py1(py, p))
     }
 
     /// Sets the belief grid: a `Workspace` (its cell centres; maps come back `(ny, nx)`, the
     /// averaged variance defaults to its free cells) or an `(M, 2)` array of points.
-    fn set_belief_grid(&mut self, py: Python<'_>, grid: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn set_belief_grid(slf: &Bound<'_, Self>, grid: &Bound<'_, PyAny>) -> PyResult<()> {
+        let py = slf.py();
         let (pts, shape, free) = if let Ok(ws) = grid.cast::<PyWorkspace>() {
             let ws = &ws.get().inner;
             (ws.grid_points(), Some((ws.ny(), ws.nx())), Some(ws.free_mask()))
@@ -173,17 +183,21 @@ impl PyChannelPredictor {
                 grid.extract().map_err(|_| invalid("grid", "must be a Workspace or an (M, 2) array of points"))?;
             (convert::points("grid", &a)?, None, None)
         };
-        let inner = &mut self.inner;
+        let mut this = exclusive(slf)?;
+        let inner = &mut this.inner;
         core(py.detach(|| inner.set_belief_grid(pts)))?;
-        self.grid_shape = shape;
-        self.grid_free = free;
+        this.grid_shape = shape;
+        this.grid_free = free;
         Ok(())
     }
 
     /// `(mean [dB], var [dB^2])` on the belief grid: `(ny, nx)` for a Workspace grid, else `(M,)`.
-    fn belief_maps<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let (m, v) = core(py.detach(|| self.inner.belief_maps()))?;
-        Ok(match self.grid_shape {
+    fn belief_maps<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let py = slf.py();
+        let this = shared(slf)?;
+        let inner = &this.inner;
+        let (m, v) = core(py.detach(|| inner.belief_maps()))?;
+        Ok(match this.grid_shape {
             Some((ny, nx)) => (convert::to_py2(py, m, ny, nx).into_any(), convert::to_py2(py, v, ny, nx).into_any()),
             None => (convert::to_py1(py, m).into_any(), convert::to_py1(py, v).into_any()),
         })
@@ -194,14 +208,16 @@ impl PyChannelPredictor {
     /// cells, or all cells for a point grid.
     #[pyo3(signature = (points, mask = None))]
     fn averaged_variance_after<'py>(
-        &self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         points: PyArrayLike2<'py, f64, AllowTypeChange>,
         mask: Option<PyReadonlyArrayDyn<'py, bool>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let py = slf.py();
         let pts = convert::points("points", &points)?;
-        let mask = self.mask(mask);
-        let r = core(py.detach(|| self.inner.averaged_variance_after_many(&pts, mask.as_deref())))?;
+        let this = shared(slf)?;
+        let mask = this.mask(mask);
+        let inner = &this.inner;
+        let r = core(py.detach(|| inner.averaged_variance_after_many(&pts, mask.as_deref())))?;
         Ok(convert::to_py1(py, r))
     }
 
@@ -228,4 +244,8 @@ impl PyChannelPredictor {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyChannelPredictor>()
+}
+
+impl Named for PyChannelPredictor {
+    const WHAT: (&'static str, &'static str) = ("predictor", "commaware._core.ChannelPredictor");
 }

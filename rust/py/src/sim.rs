@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use crate::convert;
-use crate::error::{busy, core, invalid};
+use crate::error::{Named, core, exclusive, invalid, shared};
 
 /// Converts one keyword value to a [`Value`]; `key` names it in errors.
 fn to_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
@@ -424,31 +424,12 @@ impl PySim {
     }
 }
 
-/// The object for a call that reads it; [`busy`] while another thread steps or resets it.
-fn shared<'py, T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False> + Named>(
-    slf: &Bound<'py, T>,
-) -> PyResult<PyRef<'py, T>> {
-    slf.try_borrow().map_err(|_| busy(T::WHAT))
-}
-
-/// The object for a call that changes it; [`busy`] while another thread uses it.
-fn exclusive<'py, T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False> + Named>(
-    slf: &Bound<'py, T>,
-) -> PyResult<PyRefMut<'py, T>> {
-    slf.try_borrow_mut().map_err(|_| busy(T::WHAT))
-}
-
-/// What the [`busy`] error calls an object.
-trait Named {
-    const WHAT: &'static str;
-}
-
 impl Named for PySim {
-    const WHAT: &'static str = "this environment (commaware._core.Sim)";
+    const WHAT: (&'static str, &'static str) = ("environment", "commaware._core.Sim");
 }
 
 impl Named for PyBatchSim {
-    const WHAT: &'static str = "this vector environment (commaware._core.BatchSim)";
+    const WHAT: (&'static str, &'static str) = ("vector environment", "commaware._core.BatchSim");
 }
 
 /// `num_envs` environments of one scenario stepped in parallel (rayon, GIL released).
