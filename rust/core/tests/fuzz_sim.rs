@@ -218,8 +218,7 @@ fn overrides() -> impl Strategy<Value = Vec<(String, Value)>> {
 
 /// Small by construction: a preset shrunk to an 8 m x 8 m workspace with 0.5 m cells and a
 /// 6 x 6 belief map, so that the random overrides decide what is extreme.
-fn base(preset: &str) -> Vec<(String, Value)> {
-    let _ = preset;
+fn base() -> Vec<(String, Value)> {
     vec![
         ("x".into(), floats(&[0.0, 8.0])),
         ("y".into(), floats(&[0.0, 8.0])),
@@ -320,7 +319,7 @@ fn input() -> impl Strategy<Value = Input> {
 
 /// Runs one fuzz case: build, and if it validates and is small, reset and apply the inputs.
 fn run_case(over: &[(String, Value)], seed: u64, inputs: &[Input]) {
-    let mut all = base("paper_tracking");
+    let mut all = base();
     all.extend(over.iter().cloned());
     let built = Scenario::preset("paper_tracking").and_then(|s| s.with_overrides(all.clone()));
     let s = match built {
@@ -457,4 +456,29 @@ fn found_obstacles_covering_everything_blame_the_obstacles() {
     let e = Scenario::preset("paper_tracking").unwrap().with_overrides(over.clone()).unwrap_err();
     assert!(e.to_string().starts_with("invalid obstacles: leave 0 free truth cells"), "{e}");
     run_case(&over, 0, &[]);
+}
+
+/// `target_a = [1e300, 1e300, 0, 0]`: the squares in ||A||_2 overflowed, the norm came out NaN,
+/// `max(NaN, 1)` = 1 let the growth check pass, and Lambda was infinite at the first step.
+/// Now the norm is computed on A scaled to max |a_ij| = 1 (and a non-finite norm is refused).
+#[test]
+fn found_huge_target_a_passed_the_growth_check() {
+    let over = [("target_a".to_owned(), floats(&[1e300, 1e300, 0.0, 0.0]))];
+    let e = Scenario::preset("paper_tracking").unwrap().with_overrides(over.clone()).unwrap_err();
+    assert!(e.to_string().starts_with("invalid target_a: the target could reach"), "{e}");
+    run_case(&over, 10_731_257_584_680_342_041, &[Input::Continuous(1.85, -0.64), Input::Discrete(5)]);
+}
+
+/// `target_a = [88.5, -1, -1, 0]` over 12 steps: the range stayed far below the limit, but the
+/// filter's P (eigenvalues ~88.5^2t and ~Theta) lost numerical definiteness and a plain step
+/// failed mid-episode ("the estimate diverged"). Now the worst-case condition number of P is
+/// bounded at construction (`sim::scenario::MAX_FILTER_COND`).
+#[test]
+fn found_ill_conditioned_filter_failed_mid_episode() {
+    let over = [("target_a".to_owned(), floats(&[88.503_942_657_482_31, -1.0, -1.0, 0.0]))];
+    let mut all = base();
+    all.extend(over.iter().cloned());
+    let e = Scenario::preset("paper_tracking").unwrap().with_overrides(all).unwrap_err();
+    assert!(e.to_string().starts_with("invalid target_a: the filter's covariance"), "{e}");
+    run_case(&over, 14_198_056_222_752_407_584, &[Input::Continuous(1.4, 1.03), Input::Continuous(1.08, -1.0)]);
 }

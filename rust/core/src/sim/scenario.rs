@@ -432,6 +432,10 @@ pub const MAX_TARGET_RANGE_M: f64 = 1e50;
 /// e^(-1e-4), so that the predictor's pivots (about 2 d / beta relative) stay far above rounding.
 pub const MAX_BETA_CELLS: f64 = 1e4;
 
+/// Largest condition number of the target filter's P(t|t) a scenario may reach within an episode
+/// (with every packet dropped): the filter needs P numerically positive definite (pivot 1e-12).
+pub const MAX_FILTER_COND: f64 = 1e10;
+
 /// Upper estimate of the bytes per truth cell: the channel map's four components, the path
 /// loss, the free and measured masks, and the circulant embedding (about 4 N complex values
 /// while a field is drawn, and its N-sized spectrum).
@@ -914,10 +918,13 @@ impl Scenario {
     /// or an absurd noise, is refused here instead of a NaN observation mid-episode).
     fn check_target_growth(&self, ws: &Workspace) -> Result<()> {
         let t = self.max_episode_steps as f64;
-        let a = self.target_a;
-        // The spectral norm ||A||_2: sqrt of the largest eigenvalue of A^T A (1 for a rotation).
+        // The spectral norm ||A||_2: sqrt of the largest eigenvalue of A^T A (1 for a rotation),
+        // of A scaled to max |a_ij| = 1 so that no square overflows (1e300 entries once passed
+        // as a NaN norm).
+        let scale = self.target_a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let a = self.target_a.map(|v| if scale > 0.0 { v / scale } else { 0.0 });
         let (p, q, r) = (a[0] * a[0] + a[2] * a[2], a[0] * a[1] + a[2] * a[3], a[1] * a[1] + a[3] * a[3]);
-        let norm_a = (0.5 * (p + r) + (0.25 * (p - r) * (p - r) + q * q).sqrt()).sqrt();
+        let norm_a = scale * (0.5 * (p + r) + (0.25 * (p - r) * (p - r) + q * q).sqrt()).sqrt();
         let x0 = self.target_x0[0].abs().max(self.target_x0[1].abs());
         let p0 = 10.0 * (self.target_p0[0] + self.target_p0[3]).max(0.0).sqrt();
         let theta = 10.0 * t * (self.process_cov[0] + self.process_cov[3]).max(0.0).sqrt();
@@ -925,8 +932,28 @@ impl Scenario {
         let (y_lo, y_hi) = ws.y_bounds();
         let extent = [x_lo, x_hi, y_lo, y_hi].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let log10_range = t * norm_a.max(1.0).log10() + (x0 + p0 + theta + extent).max(1.0).log10();
-        if log10_range <= MAX_TARGET_RANGE_M.log10() {
+        // The filter's P(t|t) with every packet dropped grows like ||A||^(2t) (tr P0 + t tr Theta)
+        // while staying >= lambda_min(Theta): its condition number must stay far below the
+        // 1e12 at which it is no longer numerically positive definite (the filter errors).
+        let th = self.process_cov;
+        let lam_min = 0.5 * (th[0] + th[3]) - (0.25 * (th[0] - th[3]) * (th[0] - th[3]) + th[1] * th[1]).sqrt();
+        let log10_cond = 2.0 * t * norm_a.max(1.0).log10()
+            + ((self.target_p0[0] + self.target_p0[3]).max(0.0) + t * (th[0] + th[3])).max(f64::MIN_POSITIVE).log10()
+            - lam_min.max(f64::MIN_POSITIVE).log10();
+        if norm_a.is_finite() && log10_range <= MAX_TARGET_RANGE_M.log10() && log10_cond <= MAX_FILTER_COND.log10() {
             return Ok(());
+        }
+        if norm_a.is_finite() && log10_range <= MAX_TARGET_RANGE_M.log10() {
+            let key = if norm_a > 1.0 && t * norm_a.log10() > 1.0 { "target_a" } else { "process_cov" };
+            return Err(CoreError::invalid(
+                key,
+                format!(
+                    "the filter's covariance could reach a condition number of 1e{log10_cond:.0} within \
+                     max_episode_steps = {} steps with every packet dropped (||A||_2 = {norm_a}, P0, Theta); it must \
+                     stay below {MAX_FILTER_COND:e}: use a stable A (||A|| <= 1), fewer steps or a larger Theta",
+                    self.max_episode_steps
+                ),
+            ));
         }
         let key = if norm_a > 1.0 && t * norm_a.log10() > 1.0 {
             "target_a"
