@@ -10,6 +10,7 @@ pinned with ``@example``. Budget: a few seconds per property (``max_examples`` b
 from __future__ import annotations
 
 import math
+import os
 import re
 import threading
 
@@ -20,7 +21,12 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: Examples per property; ``COMMAWARE_HYPOTHESIS_EXAMPLES=400`` for a longer hunt.
+SETTINGS = settings(
+    max_examples=int(os.environ.get("COMMAWARE_HYPOTHESIS_EXAMPLES", "40")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 #: A small world (16 m x 16 m, 0.5 m cells, 6 x 6 maps) so that each example runs in milliseconds.
 SMALL = {
