@@ -29,6 +29,7 @@ _STYLES = ("-", "--", "-.", ":")
 SERIES_LABELS = {
     "trace_p": r"tr $P(t|t)$ [m$^2$]",
     "anmse": "ANMSE",
+    "anmse_realized": "realised ANMSE",
     "received": "packet received",
     "expected_innovation": r"expected innovation tr $E\{I_x\}$ [m$^{-2}$]",
     "realized_innovation": r"realised innovation [m$^{-2}$]",

@@ -13,6 +13,7 @@ and works on a single env (one observation, one action) and on the native vector
 | ``chnl_optimal`` | the next position minimising the averaged variance after one more measurement |
 | ``unaware`` | communication-unaware planner (sensing quality alone) |
 | ``random`` | uniform over the action space, seeded from the episode seed |
+| ``lawnmower`` | a boustrophedon sweep of the workspace whose path length matches the episode's (deterministic) |
 | ``nonmyopic`` | receding-horizon beam search; ``horizon`` (6), ``beam_width`` (8), ``objective``, ``gamma`` |
 | ``sb3:[algo:]path.zip`` | an SB3 checkpoint (``ppo`` default), with ``vecnormalize.pkl`` beside it if present |
 
@@ -39,6 +40,7 @@ __all__ = [
     "NONMYOPIC_DEFAULTS",
     "OBJECTIVES",
     "POLICY_NAMES",
+    "LawnmowerPolicy",
     "PlannerPolicy",
     "Policy",
     "PolicySpec",
@@ -69,13 +71,14 @@ _TASK_OBJECTIVE = {"target_tracking": "tgt", "comm_aware": "tot", "channel_learn
 NONMYOPIC_DEFAULTS: Mapping[str, int] = {"horizon": 12, "beam_width": 16}
 
 #: Every policy name ``make_policy`` knows.
-POLICY_NAMES = (*_GREEDY, "random", "nonmyopic", "sb3")
+POLICY_NAMES = (*_GREEDY, "random", "lawnmower", "nonmyopic", "sb3")
 
 #: Options each policy accepts.
 _OPTIONS: dict[str, tuple[str, ...]] = {
     **{name: () for name in _GREEDY},
     "greedy_tot": ("gamma",),
     "random": (),
+    "lawnmower": (),
     "nonmyopic": ("objective", "gamma", "horizon", "beam_width"),
     "sb3": ("algo", "path"),
 }
@@ -342,6 +345,124 @@ class RandomPolicy(Policy):
         return np.stack([np.asarray(space.sample()) for space in self._spaces]), state
 
 
+class LawnmowerPolicy(Policy):
+    """A boustrophedon ("lawnmower") sweep of the workspace at full speed, deterministic.
+
+    At the start of each episode (the observation's ``time`` entry is 0) it plans a serpentine of ``n``
+    parallel lanes along the longer side of the workspace, ``s = extent / n`` apart, lane j on the line
+    ``lo + s (j + 1/2)`` across and from ``lo + m`` to ``hi - m`` along (``m = min(s, length / 2) / 2``),
+    entered at the lane corner nearest the robot. ``n`` is chosen so that the path length (robot to that
+    corner, then every lane and turn) is closest to the distance the episode allows,
+    ``max_episode_steps * u_max``: the sweep spends the episode's whole path budget once (ties: fewer lanes).
+    The robot then moves ``u_max`` along the path every step; past its end it walks the path back (so it
+    never idles). Continuous actions are ``u / u_max``; discrete ones the nearest heading x speed.
+
+    The position is read from the observation (``robot``), so the policy also runs on the native vector env
+    (one plan per sub-env, re-planned at each sub-env's autoreset). It knows nothing of the channel, and it
+    is not obstacle-aware: a blocked step leaves the robot in place and the next step heads for the next
+    point of the path.
+    """
+
+    def __init__(self, env: Any):
+        native, vector = _bind(env)
+        sc = native.scenario.to_dict()
+        self._lo = np.array([sc["x"][0], sc["y"][0]], dtype=np.float64)
+        self._hi = np.array([sc["x"][1], sc["y"][1]], dtype=np.float64)
+        self._u_max = float(sc["u_max"])
+        self._budget = float(sc["max_episode_steps"]) * self._u_max
+        self._vector = vector
+        self._n = native.num_envs if vector else 1
+        self._discrete = sc["action_type"] == "discrete"
+        if self._discrete:
+            h, n_speeds = int(sc["n_headings"]), int(sc["n_speeds"])
+            angles = 2.0 * np.pi * np.arange(h) / h
+            speeds = self._u_max * np.arange(1, n_speeds + 1) / n_speeds
+            moves = [(0.0, 0.0)] + [(v * np.cos(a), v * np.sin(a)) for a in angles for v in speeds]
+            self._controls = np.array(moves, dtype=np.float64)
+        self._plans: list[tuple[np.ndarray, np.ndarray] | None] = [None] * self._n
+        self._cursor = np.zeros(self._n)
+
+    def reset(self, seed: int | Sequence[int] | None = None) -> None:
+        self._plans = [None] * self._n
+        self._cursor = np.zeros(self._n)
+
+    def plan(self, start: np.ndarray) -> np.ndarray:
+        """The sweep's waypoints from ``start`` [m] (the first row is ``start``), shape (k, 2)."""
+        start = np.asarray(start, dtype=np.float64)
+        extent = self._hi - self._lo
+        along = 0 if extent[0] >= extent[1] else 1  # lanes run along the longer axis
+        across = 1 - along
+        best: tuple[float, int, np.ndarray] | None = None
+        max_lanes = max(1, int(np.ceil(extent[across] / (0.5 * self._u_max))))
+        for n in range(1, max_lanes + 1):
+            s = extent[across] / n
+            m = 0.5 * min(s, 0.5 * extent[along])
+            a0, a1 = self._lo[along] + m, self._hi[along] - m
+            lanes = self._lo[across] + s * (np.arange(n) + 0.5)
+            candidates = []
+            for flip_lanes in (False, True):
+                for flip_dir in (False, True):
+                    pts = []
+                    for j, c in enumerate(lanes[::-1] if flip_lanes else lanes):
+                        ends = (a0, a1) if (j % 2 == 0) != flip_dir else (a1, a0)
+                        for e in ends:
+                            p = np.empty(2)
+                            p[along], p[across] = e, c
+                            pts.append(p)
+                    candidates.append(np.array(pts))
+            path = min(candidates, key=lambda w: float(np.linalg.norm(w[0] - start)))
+            way = np.vstack([start, path])
+            length = float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1)))
+            gap = abs(length - self._budget)
+            if best is None or gap < best[0]:
+                best = (gap, n, way)
+        assert best is not None
+        return best[2]
+
+    def _point(self, i: int, arc: float) -> np.ndarray:
+        way, cum = self._plans[i]  # type: ignore[misc]
+        total = cum[-1]
+        if total <= 0.0:
+            return way[0]
+        arc = arc % (2.0 * total)
+        if arc > total:  # walking the path back
+            arc = 2.0 * total - arc
+        k = int(np.clip(np.searchsorted(cum, arc, side="right") - 1, 0, len(way) - 2))
+        seg = cum[k + 1] - cum[k]
+        w = 0.0 if seg <= 0.0 else (arc - cum[k]) / seg
+        return way[k] + w * (way[k + 1] - way[k])
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        robot = np.asarray(observation["robot"], dtype=np.float64).reshape(self._n, 2)
+        time = np.asarray(observation["time"], dtype=np.float64).reshape(self._n)
+        q = self._lo + 0.5 * (robot + 1.0) * (self._hi - self._lo)
+        actions = []
+        for i in range(self._n):
+            if self._plans[i] is None or time[i] == 0.0:
+                way = self.plan(q[i])
+                cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(way, axis=0), axis=1))])
+                self._plans[i] = (way, cum)
+                self._cursor[i] = 0.0
+            self._cursor[i] += self._u_max
+            u = self._point(i, self._cursor[i]) - q[i]
+            norm = float(np.linalg.norm(u))
+            if norm > self._u_max:
+                u *= self._u_max / norm
+            if self._discrete:
+                actions.append(int(np.argmin(np.linalg.norm(self._controls - u, axis=1))))
+            else:
+                actions.append(np.clip(u / self._u_max, -1.0, 1.0).astype(np.float32))
+        if self._vector:
+            return np.asarray(actions), state
+        return actions[0], state
+
+
 class SB3Policy(Policy):
     """A stable-baselines3 checkpoint; observations normalised with ``vecnormalize.pkl`` beside it if present.
 
@@ -441,6 +562,8 @@ def make_policy(spec: str | Mapping[str, Any] | PolicySpec, env: Any) -> Policy:
         )
     elif parsed.name == "random":
         policy = RandomPolicy(env)
+    elif parsed.name == "lawnmower":
+        policy = LawnmowerPolicy(env)
     else:
         policy = SB3Policy(options["path"], env, algo=options["algo"])
     policy.label = parsed.label

@@ -79,7 +79,8 @@ class EpisodeRecord:
     received: np.ndarray  #: (n_steps,) bool, packet delivered
     expected_innovation: np.ndarray  #: (n_steps,) [m^-2]
     realized_innovation: np.ndarray  #: (n_steps,) [m^-2]
-    anmse: np.ndarray  #: (n_steps,)
+    anmse: np.ndarray  #: (n_steps,) ANMSE of the predictor's variance (info["anmse"], the paper's definition)
+    anmse_realized: np.ndarray  #: (n_steps,) ANMSE of the realised squared error against the truth
     reward: np.ndarray  #: (n_steps,)
     positions: np.ndarray  #: (n_steps + 1, 2) robot positions q(t) [m]
     target: np.ndarray  #: (n_steps + 1, 2) true target x(t) [m]; (0, 2) without a target
@@ -88,7 +89,7 @@ class EpisodeRecord:
     #: Names of the scalar fields (the columns of the per-episode CSV).
     SCALARS = ("n_steps", "mean_trace_p", "delivery_ratio", "information", "final_anmse", "episode_return")
     #: Names of the per-step traces.
-    TRACES = ("trace_p", "received", "expected_innovation", "realized_innovation", "anmse", "reward")
+    TRACES = ("trace_p", "received", "expected_innovation", "realized_innovation", "anmse", "anmse_realized", "reward")
 
 
 @dataclass(frozen=True)
@@ -188,8 +189,9 @@ def run_episode(
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
         episode_start = np.zeros(1, dtype=bool)
         obs, reward, terminated, truncated, info = env.step(action)
-        for key in ("trace_p", "received", "expected_innovation", "realized_innovation", "anmse"):
-            steps[key].append(info[key])
+        for key in EpisodeRecord.TRACES:
+            if key != "reward":
+                steps[key].append(info[key])
         steps["reward"].append(float(reward))
         if has_target:
             targets.append(np.array(sim.render_state()["target"], dtype=np.float64))
