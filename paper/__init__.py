@@ -1,0 +1,7 @@
+"""Reproduction of the paper's Figures 2-9 and claims (run from a checkout: ``python -m paper.figures``).
+
+- :mod:`paper.experiments`: the computations (Monte-Carlo runs over seeds through ``baselines``' episode runner
+  and commaware's public API; no numerics of the paper live here).
+- :mod:`paper.plots`: the figures (matplotlib's object API, colour-blind-safe maps and palette).
+- :mod:`paper.figures`: the CLI; writes ``paper/figures/*.png`` (+ ``.pdf``) and ``paper/RESULTS.md``.
+"""
