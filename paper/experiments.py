@@ -341,6 +341,7 @@ class BetaEstimates:
     beta_ml: np.ndarray
     beta_ml_nugget: np.ndarray
     nugget: float  #: sigma_omega^2 [dB^2] of the preset's fading
+    alpha_gls: np.ndarray  #: alpha-hat by GLS (Eq. 4) with the true beta, from the same samples [dB^2]
     anmse: Mapping[str, np.ndarray]  #: "true", "eq6", "ml", "ml_nugget" -> (n,)
 
 
@@ -360,6 +361,7 @@ def _beta_chunk(seeds: tuple[int, ...]) -> dict[str, list[float]]:
             x = np.asarray(state["measurements"], dtype=np.float64)
             y = truth.at(x)
             theta, alpha = ca.estimate_path_loss(x, y, bs)  # Eq. 5
+            out.setdefault("alpha_gls", []).append(float(ca.estimate_path_loss(x, y, bs, beta=sc["beta"])[1]))
             betas = {
                 "true": float(sc["beta"]),
                 "eq6": float(ca.estimate_beta(x, y, bs, alpha, theta, weighted=True)),
@@ -396,5 +398,6 @@ def beta_estimators(n: int, seed0: int = SEED0, workers: int = 1, progress: bool
         beta_ml=cat("ml"),
         beta_ml_nugget=cat("ml_nugget"),
         nugget=_nugget(ca.Scenario("paper_learning").to_dict()),
+        alpha_gls=cat("alpha_gls"),
         anmse={k: cat(f"anmse_{k}") for k in ("true", "eq6", "ml", "ml_nugget")},
     )

@@ -12,7 +12,8 @@ Usage (from a checkout, ``make figures``)::
 - ``--workers N``: processes (``spawn``; default ``os.cpu_count()``); results do not depend on it.
 
 Each Monte-Carlo figure averages over paired seeds from 10000 (the held-out seeds of ``baselines``); the
-single-run figures (3, 4, 6, 7, 9) show seed 10000, the first world, not a selected one. 95 % intervals are
+single-run Figs. 3, 4, 6 show seed 10000 (the first world), Figs. 7 and 9 the seed at the median of the aware
+planner's tr P in Fig. 8. 95 % intervals are
 percentile bootstrap CIs over seeds (``baselines.stats``).
 """
 
@@ -411,6 +412,12 @@ def _distances(records: Sequence[EpisodeRecord], after: int = 50) -> tuple[Estim
     return mean_ci(to_target), mean_ci(to_bs)
 
 
+def _median_distance(records: Sequence[EpisodeRecord], after: int = 50) -> float:
+    return float(
+        np.median([np.mean(np.linalg.norm(r.positions[after + 1 :] - r.target[after + 1 :], axis=1)) for r in records])
+    )
+
+
 def section_fig7(ctx: Context, out: Path) -> Section:
     from paper import plots
 
@@ -431,6 +438,7 @@ def section_fig7(ctx: Context, out: Path) -> Section:
             [
                 ex.TRACKING_POLICIES[policy],
                 _ci(d_target),
+                _f(_median_distance(recs)),
                 _ci(d_bs),
                 _ci(mean_ci([r.delivery_ratio for r in recs]), _share),
                 _share(float(np.mean(lengths < 5.0))),
@@ -457,12 +465,14 @@ On seed {aware.seed} the aware robot delivered {_share(aware.delivery_ratio)} of
 Over the {len(groups["greedy_tgt"])} seeds of Fig. 8 (time averages over t > 50; "stuck": the robot moved less
 than 5 m in 200 steps):
 
-{_table(["policy", "robot-target distance [m]", "robot-q_b distance [m]", "packets delivered", "stuck"], rows)}
+{_table(["policy", "robot-target distance [m]", "median [m]", "robot-q_b [m]", "packets delivered", "stuck"], rows)}
 
 - The paper: "the unaware approach positions the node at the sweet spot radius" (r_s = {sweet:g} m), "the
   communication-aware approach finds the motion trajectory that results in the best tradeoff between sensing and
-  communication qualities". Ours: the unaware robot keeps {_f(d_unaware.mean)} m from the target, the aware one
-  {_f(d_aware.mean)} m, on the side of the base station. {"Holds." if holds else "Does not hold as stated."}
+  communication qualities". Ours: the unaware robot keeps {_f(d_unaware.mean)} m from the target (median
+  {_f(_median_distance(groups["unaware"]))} m), the aware one {_f(d_aware.mean)} m (median
+  {_f(_median_distance(groups["greedy_tgt"]))} m; the mean is pulled up by the stuck runs below), closer to the
+  base station. {"Holds." if holds else "Does not hold as stated."}
 - **Differs from the paper: the greedy aware robot can stay where it starts.** On {len(stuck)} of the
   {len(groups["greedy_tgt"])} seeds ({_share(len(stuck) / max(1, len(groups["greedy_tgt"])))}) it moves less than
   5 m, the first seed among them (c): it starts in a cell it has just measured as connected (P(connected) = 1, no
@@ -659,6 +669,54 @@ def section_beyond(ctx: Context, out: Path) -> Section:
     n = len(learning[known])
     alpha_est = learning["theta, alpha estimated"]
     inflation = mean_ci(_at(alpha_est, "anmse", t_end) / _at(learning[known], "anmse", t_end))
+    full = learning["theta, alpha, beta estimated"]
+    full_cost = mean_ci(_at(full, "anmse_realized", t_end) / _at(learning[known], "anmse_realized", t_end) - 1.0)
+    same_alpha = sum(
+        np.array_equal(a.positions, b.positions)
+        for a, b in zip(alpha_est, learning["theta estimated (preset)"], strict=True)
+    )
+    same_tracking = {
+        v: sum(np.array_equal(a.positions, b.positions) for a, b in zip(recs, tracking[known], strict=True))
+        for v, recs in tracking.items()
+        if v != known
+    }
+    ml_better = float(np.mean(b.anmse["ml"])) < float(np.mean(b.anmse["true"]))
+    bullets = "\n".join(
+        [
+            f"- Estimating alpha makes the predictor's own ANMSE {_ci(inflation)} x that of the known-parameter "
+            "predictor at\n"
+            f"  t = {t_end}: the measurements contain the Rician multipath ({b.nugget:.2f} dB^2, uncorrelated), "
+            "which a model without a\n"
+            "  nugget attributes to the shadowing; whitened by R'^-1 of nearby samples it inflates alpha-hat "
+            f"(Eq. 4 with the true beta\n  on the prior samples: {_ci(mean_ci(b.alpha_gls))} dB^2 against "
+            f"alpha = {_f(float(ca.Scenario('paper_learning').to_dict()['alpha']))} dB^2), and the predicted "
+            "variance with it.\n"
+            "  The realised error is untouched: without a nugget alpha cancels in Eq. 7 and only scales the "
+            "variance, so J_chnl\n"
+            f"  takes the same path ({same_alpha} of {len(alpha_est)} seeds identical to the preset's). The "
+            "predictor's variance is then\n"
+            "  miscalibrated, which matters to anything that reads it as a probability (Eq. 19's Q-function).",
+            f"- Estimating beta as well (profile likelihood) changes the realised ANMSE by {_ci_pct(full_cost)} "
+            "against known\n"
+            "  parameters. The profile-likelihood beta without a nugget explains the uncorrelated multipath by a "
+            f"short decorrelation\n  distance ({_f(float(np.mean(b.beta_ml)))} m on the prior samples against "
+            f"the true {b.beta_true:g} m); with the nugget it is\n"
+            f"  {_f(float(np.mean(b.beta_ml_nugget)))} m, and Eq. 6 gives {_f(float(np.mean(b.beta_eq6)))} m. "
+            "None is unbiased from 100 samples of\n"
+            "  a field with multipath.",
+            "- Which beta predicts best is a different question from which is right: with noisy (multipath) "
+            "samples and no nugget,\n"
+            "  a shorter beta spreads less of each sample's noise into its neighbourhood"
+            + (
+                ", and here the biased likelihood beta\n  predicts better than the true one (third table)."
+                if ml_better
+                else "; here the true beta still predicts best (third table)."
+            ),
+            "- Tracking: the J_tgt path is identical to the known-parameter one on "
+            + ", ".join(f"{k} of {len(tracking[known])} seeds ({v})" for v, k in same_tracking.items())
+            + ";\n  the decisions are dominated by the measured cells (P(connected) 0 or 1) and the sensing term.",
+        ]
+    )
     body = f"""Not in the paper: the planners of Figs. 5 and 8 (J_chnl on `paper_learning`, J_tgt on `paper_tracking`)
 when the predictor estimates the channel parameters from its measurements instead of knowing them (scenario keys
 `estimate_theta`, `estimate_alpha`, `estimate_beta`; theta and alpha by GLS, Eq. 4, updated with every
@@ -682,18 +740,7 @@ ANMSE of Eq. 7 fitted to them (theta, alpha by GLS) with each beta:
 
 {_table(["beta from", "beta [m]", "relative error", "realised ANMSE", "vs true beta"], rows_b)}
 
-- Estimating alpha makes the predictor's variance {_ci(inflation)} x that of the known-parameter predictor at
-  t = {t_end}: the measurements contain the Rician multipath (8.47 dB^2, uncorrelated), which a model without a
-  nugget attributes to the shadowing, so alpha-hat is about alpha + sigma_omega^2 and the predicted variance is
-  inflated; the realised error changes much less. With the presets' default (alpha, beta known) the predictor's
-  ANMSE is not inflated.
-- The profile-likelihood beta without a nugget explains the uncorrelated multipath by a short decorrelation
-  distance, far below the true 10 m; with the nugget it is much closer. Eq. 6 is biased low too. Which beta
-  predicts best is a different question: with noisy (multipath) samples and no nugget, a shorter beta smooths
-  less noise into the neighbourhood of each sample, so a biased beta can give a lower realised ANMSE than the
-  true one.
-- For tracking, what matters is P(connected) at the candidate cells; estimating the parameters changes tr P by
-  the amounts in the second table."""
+{bullets}"""
     return Section(
         "beyond",
         "Beyond the paper: planners on estimated parameters",
@@ -728,8 +775,9 @@ _HEADER = """Generated by `python -m paper.figures` (`make figures`) from the pr
 and `paper_tracking`, commaware's public API and the episode runner of `baselines` (the figures hold no numerics
 of their own). Do not edit by hand. Equation and figure numbers are the paper's. Brackets are 95 % percentile
 bootstrap CIs over seeds (channel realisations); every comparison between planners is paired (the same seeds,
-hence the same channel, prior samples, start, target path and noise). Single-run figures show seed 10000, the
-first held-out seed, not a selected one."""
+hence the same channel, prior samples, start, target path and noise). The single-run Figs. 3, 4 and 6 show seed
+10000, the first held-out seed; Figs. 7 and 9 the seed at the median of the aware planner's tr P (plus the first
+seed in Fig. 7 (c)): rules, not selections."""
 
 
 def render_results(sections: Mapping[str, Mapping[str, Any]], run: Mapping[str, Any]) -> str:
