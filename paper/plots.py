@@ -320,6 +320,27 @@ def fig8(groups: Mapping[str, Sequence[EpisodeRecord]], labels: Mapping[str, str
 # --- Figs. 7, 9 ------------------------------------------------------------------------------------------------
 
 
+def _zoom(ax: Any, rec: EpisodeRecord, half: float = 7.0) -> None:
+    """An inset (lower right) of the +-``half`` m around the target's mean position."""
+    world = rec.world
+    assert world is not None
+    centre = rec.target.mean(axis=0)
+    inset = ax.inset_axes((0.6, 0.02, 0.38, 0.38))
+    _zero_one(inset, world)
+    inset.plot(rec.target[:, 0], rec.target[:, 1], "-", color="#E69F00", lw=1.0)
+    inset.plot(*rec.target[-1], "s", mfc="#E69F00", mec="k", markersize=5)
+    inset.plot(rec.positions[:, 0], rec.positions[:, 1], "-", color=COLORS[0], lw=1.0)
+    inset.plot(*rec.positions[-1], "o", mfc=COLORS[0], mec="k", markersize=5)
+    inset.set_xlim(centre[0] - half, centre[0] + half)
+    inset.set_ylim(centre[1] - half, centre[1] + half)
+    inset.set_xticks([])
+    inset.set_yticks([])
+    for spine in inset.spines.values():
+        spine.set_edgecolor("#56B4E9")
+        spine.set_linewidth(1.2)
+    ax.indicate_inset_zoom(inset, edgecolor="#56B4E9", alpha=1.0)
+
+
 def fig7(records: Mapping[str, EpisodeRecord], titles: Mapping[str, str]) -> Any:
     """Robot and target trajectories over the zero-one map of each record's world, one panel per record."""
     from matplotlib.lines import Line2D
@@ -337,10 +358,11 @@ def fig7(records: Mapping[str, EpisodeRecord], titles: Mapping[str, str]) -> Any
         _base_station(ax, world)
         _frame(ax, world)
         ax.set_title(
-            f"{titles.get(key, key)}\nseed {rec.seed}: {rec.delivery_ratio:.0%} of packets delivered,\n"
+            f"{titles.get(key, key)}\nseed {rec.seed}, {rec.delivery_ratio:.0%} of packets delivered,\n"
             f"mean tr P {rec.mean_trace_p:.2g} m$^2$",
-            fontsize=8,
+            fontsize=7.5,
         )
+        _zoom(ax, rec)
     for ax in axes[1:]:
         ax.set_ylabel("")
     assert world is not None
