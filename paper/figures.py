@@ -58,7 +58,7 @@ class Sizes:
     beyond: int  #: episodes per knowledge variant (and worlds of the beta estimators)
 
 
-FULL = Sizes(fig2=300, learning=150, tracking=300, beyond=100)
+FULL = Sizes(fig2=300, learning=150, tracking=400, beyond=60)
 QUICK = Sizes(fig2=12, learning=4, tracking=8, beyond=3)
 
 
@@ -279,15 +279,16 @@ def section_fig4(ctx: Context, out: Path) -> Section:
     var0 = float(np.mean(np.asarray(states[0]["std_db"]) ** 2))
     var_end = float(np.mean(np.asarray(states[record.n_steps]["std_db"]) ** 2))
     body = f"""The greedy J_chnl planner (Eq. 12-13, sigma^2 from Eq. 10: theta estimated by GLS, alpha and beta known)
-on `paper_learning`, seed {record.seed}: 1 % of the cells (100) measured at random at t = 0 (orange dots), one more
+on `paper_learning`, seed {record.seed}: 1 % of the cells (100) measured at random at t = 0 (white dots), one more
 measurement per step, u_max = 1 m, 200 steps. Empty circle: start; filled: end (as in the paper).
 
 ![Fig. 4](figures/fig4.png)
 
 - Path length {steps.sum():.1f} m (full speed on {np.mean(steps > 0.999):.0%} of the steps), {cells} distinct
   0.5 m cells measured along it.
-- The robot sweeps the workspace from gap to gap between the prior samples, and keeps away from them and from
-  its own track, as Eq. 12 asks (move to the highest predicted variance in reach); the spatially averaged
+- Every step moves to the highest predicted variance in reach (Eq. 12), so the robot keeps away from the
+  prior samples and from its own track, and is drawn to the workspace's edges, where fewer samples surround a
+  point and, with theta estimated (Eq. 10), the path-loss regressor is most uncertain; the spatially averaged
   variance falls from {var0:.2f} to {var_end:.2f} dB^2 on this run (Fig. 6).
 - The paper's Fig. 4 is qualitative (one trajectory of an unpublished world); ours is the same kind of
   exploring, space-filling path."""
@@ -299,6 +300,15 @@ measurement per step, u_max = 1 m, 200 steps. Empty circle: start; filled: end (
         body,
         n=1,
     )
+
+
+def _compare(rel: Estimate, other: str) -> str:
+    """Words for a paired relative difference (other - J_chnl) / J_chnl with its CI."""
+    if rel.low > 0:
+        return f"J_chnl is better than {other}"
+    if rel.high < 0:
+        return f"{other} is better than J_chnl"
+    return "not distinguishable at this number of seeds"
 
 
 def section_fig5(ctx: Context, out: Path) -> Section:
@@ -326,8 +336,14 @@ def section_fig5(ctx: Context, out: Path) -> Section:
         return mean_ci(_at(groups[policy], key, t_end) / _at(ref, key, t_end) - 1.0)
 
     vs_random, vs_opt, vs_lawn = rel("random"), rel("chnl_optimal"), rel("lawnmower")
+    lawn_note = (
+        "; J_chnl, which adapts to them, is better"
+        if vs_lawn.low > 0
+        else "; on this preset the adaptivity of J_chnl buys no more than an even coverage of the same length"
+    )
     fall = {p: mean_ci(_at(recs, "anmse", t_end) / _at(recs, "anmse", 1)) for p, recs in groups.items()}
     faster = vs_random.low > 0
+    close = abs(vs_opt.mean) < 0.1
     n = len(ref)
     body = f"""ANMSE against time on `paper_learning` (as Fig. 4), {n} paired seeds (the same world, prior samples and
 start for every policy): J_chnl (Eq. 13), the optimal next position (`chnl_optimal`: the reachable position
@@ -349,12 +365,12 @@ paired relative difference of the ANMSE at t = {t_end} against J_chnl:
   t = {t_end} (paired); from t = 1 to {t_end} the ANMSE falls to {_ci(fall["greedy_chnl"], _share)} of its value
   under J_chnl, to {_ci(fall["random"], _share)} under the random walk. {"Holds." if faster else "Does not hold."}
 - **J_chnl is close to the optimal next position** (the paper's "sub-optimum alternative with a close enough
-  performance"): the optimal-next-position planner's ANMSE at t = {t_end} differs by {_ci_pct(vs_opt)}.
-  Both are one-step greedy, so "optimal" is optimal for one step only; maximising the variance at the next
-  position spreads the path at least as well over 200 steps.
-- The lawnmower sweep of the same path length: {_ci_pct(vs_lawn)} against J_chnl. A sweep planned from the
-  workspace alone does not know where the prior samples are; J_chnl adapts to them. In realised ANMSE (b) the
-  differences shrink, as the multipath floor is common to all policies.
+  performance"): the optimal-next-position planner's ANMSE at t = {t_end} differs by {_ci_pct(vs_opt)}
+  ({_compare(vs_opt, "the optimal next position")}). It is optimal for one step only, as both are greedy.
+- The lawnmower sweep of the same path length: {_ci_pct(vs_lawn)} against J_chnl
+  ({_compare(vs_lawn, "the sweep")}). The sweep covers the workspace evenly but ignores where the prior
+  samples are{lawn_note}. In realised ANMSE (b) the differences shrink: the multipath floor (unpredictable by
+  Eq. 7) is common to all policies.
 - The paper plots one curve per planner without numbers; we reproduce the ranking it describes, not its values
   (its world, prior and u_max are not published)."""
     return Section(
@@ -362,7 +378,8 @@ paired relative difference of the ANMSE at t = {t_end} against J_chnl:
         "Fig. 5: ANMSE against time",
         "the ANMSE falls considerably with time under J_chnl, faster than without planning; J_chnl is close to the "
         "optimal next position",
-        f"{'yes' if faster else 'no'}: random walk {_pct(vs_random.mean)}, optimal next position "
+        f"{'yes' if faster and close else 'partly' if faster else 'no'}: random walk {_pct(vs_random.mean)}, "
+        "optimal next position "
         f"{_pct(vs_opt.mean)}, lawnmower {_pct(vs_lawn.mean)} vs J_chnl at t = {t_end}",
         body,
         n=n,
@@ -449,8 +466,19 @@ def section_fig7(ctx: Context, out: Path) -> Section:
     stuck = [r for r in groups["greedy_tgt"] if np.linalg.norm(np.diff(r.positions, axis=0), axis=1).sum() < 5.0]
     aware, unaware = single["greedy_tgt"], single["unaware"]
     sweet = ca.Scenario("paper_tracking").to_dict()["r_s"]
-    holds = abs(d_unaware.mean - sweet) < 1.5 and d_aware.mean > d_unaware.mean
+    m_aware, m_unaware = _median_distance(groups["greedy_tgt"]), _median_distance(groups["unaware"])
+    pdr = {p: float(np.mean([r.delivery_ratio for r in recs])) for p, recs in groups.items()}
+    holds = abs(m_unaware - sweet) < 1.5 and pdr["greedy_tgt"] > pdr["unaware"] + 0.3
+    circle_note = (
+        ": when it moves, it too ends near the sweet-spot circle, but on connected cells of it (the trade-off is "
+        "found along the circle rather than by backing away from the target)"
+        if abs(m_aware - sweet) < 1.5
+        else ": it trades sensing quality for connectivity by keeping farther from the target"
+    )
     stuck_p = np.mean([r.mean_trace_p for r in stuck]) if stuck else float("nan")
+    stuck_start = (
+        float(np.mean([np.linalg.norm(r.positions[0] - r.target[0]) for r in stuck])) if stuck else float("nan")
+    )
     body = f"""The comm-aware planner (Eq. 19-20, J_tgt) on `paper_tracking` (as `paper_learning` with alpha = 2 dB^2;
 sensing eta 0.05, eps 0.01, rho 5, r_s = 5 m; threshold -55 dB) over the zero-one map of the true SNR. Circles:
 robot, squares: target; empty: start, filled: end. The target (a slow random walk, A = I, Theta = 0.04 I m^2)
@@ -469,23 +497,26 @@ than 5 m in 200 steps):
 
 - The paper: "the unaware approach positions the node at the sweet spot radius" (r_s = {sweet:g} m), "the
   communication-aware approach finds the motion trajectory that results in the best tradeoff between sensing and
-  communication qualities". Ours: the unaware robot keeps {_f(d_unaware.mean)} m from the target (median
-  {_f(_median_distance(groups["unaware"]))} m), the aware one {_f(d_aware.mean)} m (median
-  {_f(_median_distance(groups["greedy_tgt"]))} m; the mean is pulled up by the stuck runs below), closer to the
-  base station. {"Holds." if holds else "Does not hold as stated."}
+  communication qualities". Ours: the unaware robot keeps a median {_f(m_unaware)} m from the target (mean
+  {_f(d_unaware.mean)} m), at the sweet spot, and delivers {_share(pdr["unaware"])} of its packets. The aware
+  robot's median distance is {_f(m_aware)} m (the mean, {_f(d_aware.mean)} m, is pulled up by the stuck runs
+  below){circle_note}, and it delivers {_share(pdr["greedy_tgt"])}. {"Holds." if holds else "Does not hold."}
 - **Differs from the paper: the greedy aware robot can stay where it starts.** On {len(stuck)} of the
   {len(groups["greedy_tgt"])} seeds ({_share(len(stuck) / max(1, len(groups["greedy_tgt"])))}) it moves less than
-  5 m, the first seed among them (c): it starts in a cell it has just measured as connected (P(connected) = 1, no
-  nugget), far from the target, where tr Lambda^-1 is small and changes little over one step, while every
-  unmeasured neighbour has P(connected) < 1. The one-step objective (Eq. 19) then prefers to stay: a local
-  maximum of a myopic planner, not a bug of the objective. These runs keep the link but track badly (mean tr P
-  {_f(stuck_p)} m^2). The receding-horizon planner of `baselines` (`nonmyopic`, see README) does not stop there."""
+  5 m in 200 steps, the first seed among them (c). These runs start {_f(stuck_start)} m from the target on
+  average. Once the robot has measured its own cell as connected (P(connected) = 1 there, the predictor has no
+  nugget), the unmeasured cells towards the target have a lower P(connected), while one step closer raises
+  tr Lambda^-1 by only a few % at that range (g(r) = eta (r - r_s)^2 + eps): the one-step objective (Eq. 19)
+  prefers to stay. A local maximum of a myopic planner, not a bug of the objective; these runs keep the link but
+  track badly (mean tr P {_f(stuck_p)} m^2). `baselines`' receding-horizon planner (`nonmyopic`, 12 steps
+  ahead) has a lower mean tr P on this preset (README's benchmark: 0.55 against 0.71 m^2 for greedy J_tgt)."""
     return Section(
         "fig7",
         "Fig. 7: comm-aware tracking trajectory",
         "the unaware robot sits at the sweet spot r_s; the aware one trades sensing for connectivity",
-        f"{'yes' if holds else 'partly'}: robot-target distance unaware {_f(d_unaware.mean)} m, aware "
-        f"{_f(d_aware.mean)} m; the greedy aware robot is stuck at its start on "
+        f"{'yes' if holds else 'partly'}: median robot-target distance unaware {_f(m_unaware)} m, aware "
+        f"{_f(m_aware)} m, packets {_share(pdr['unaware'])} vs {_share(pdr['greedy_tgt'])}; but the greedy aware robot "
+        "is stuck at its start on "
         f"{_share(len(stuck) / max(1, len(groups['greedy_tgt'])))} of the seeds",
         body,
         n=len(groups["greedy_tgt"]),
@@ -525,9 +556,11 @@ and sensing noise for both planners), with 95 % bands; (b) the probability that 
   {_ci(pdr, _pct)}. The unaware planner's mean tr P is {ratio:.1f} x the aware one's.
   **{"Holds" if holds else "Does not hold"}: "the communication-aware case performs considerably better than the
   unaware one".**
-- The unaware robot sits at the sweet spot on the far side of the target, outside the connected region, so most
-  of its packets are dropped and its P grows between the few that arrive; the paper's Fig. 8 shows the same
-  gap (values not published)."""
+- The unaware robot sits at the sweet spot r_s = 5 m from the target, which starts 25.5 m from q_b, at the edge
+  of the connected region (Fig. 7), so that spot is mostly disconnected: most of its packets are dropped and
+  its P grows between the few that arrive. The paper's Fig. 8 shows the same gap (values not published).
+- The aware planner's band is wide: a few seeds on which it is stuck at its start (Fig. 7 (c)) keep the link
+  but track from far away."""
     return Section(
         "fig8",
         "Fig. 8: tr E{P(t|t)}, aware vs unaware",
@@ -576,6 +609,7 @@ def section_fig9(ctx: Context, out: Path) -> Section:
     lost = {p: float(np.mean([r.delivery_ratio < 0.5 for r in recs])) for p, recs in groups.items()}
     unaware = single["unaware"]
     holds = unaware.delivery_ratio < single["greedy_tgt"].delivery_ratio and (~unaware.received).sum() > 0
+    per_packet = {p: r.information / max(1, int(r.received.sum())) for p, r in single.items()}
     body = f"""The realised information innovation tr I_x(t) = lambda(t) tr(Lambda^-1(t)) received at the base station
 (Eq. 16), seed {unaware.seed} (the run of Fig. 7 (a), (b)), log scale; the ticks on the time axis mark the dropped
 packets (tr I_x = 0).
@@ -587,7 +621,8 @@ packets (tr I_x = 0).
 - **{"Holds" if holds else "Does not hold"}: "the communication-unaware approach loses its connectivity".** Over the
   {len(groups["unaware"])} seeds of Fig. 8 the unaware robot loses more than half of its packets on
   {_share(lost["unaware"])} of the seeds, the aware one on {_share(lost["greedy_tgt"])}.
-- The aware robot's innovation is lower per packet (it senses from farther than r_s) but arrives."""
+- Per packet received, the information on this run is {_f(per_packet["greedy_tgt"])} m^-2 (aware) and
+  {_f(per_packet["unaware"])} m^-2 (unaware): the aware robot gives up little sensing quality for the link."""
     return Section(
         "fig9",
         "Fig. 9: instantaneous information innovation, one run",
