@@ -344,6 +344,7 @@ def section_fig5(ctx: Context, out: Path) -> Section:
     fall = {p: mean_ci(_at(recs, "anmse", t_end) / _at(recs, "anmse", 1)) for p, recs in groups.items()}
     faster = vs_random.low > 0
     close = abs(vs_opt.mean) < 0.1
+    calib = float(np.mean(_at(ref, "anmse_realized", t_end)) / np.mean(_at(ref, "anmse", t_end)))
     n = len(ref)
     body = f"""ANMSE against time on `paper_learning` (as Fig. 4), {n} paired seeds (the same world, prior samples and
 start for every policy): J_chnl (Eq. 13), the optimal next position (`chnl_optimal`: the reachable position
@@ -371,6 +372,9 @@ paired relative difference of the ANMSE at t = {t_end} against J_chnl:
   ({_compare(vs_lawn, "the sweep")}). The sweep covers the workspace evenly but ignores where the prior
   samples are{lawn_note}. In realised ANMSE (b) the differences shrink: the multipath floor (unpredictable by
   Eq. 7) is common to all policies.
+- (a) is about {calib:.0f}x below (b) at t = {t_end} under J_chnl: the predictor has no nugget, so its variance
+  (Eq. 10) has no sigma_omega^2 term for the multipath that the truth contains (Eq. 8 has it). The paper's
+  ANMSE measures what the predictor believes; (b) what it achieves.
 - The paper plots one curve per planner without numbers; we reproduce the ranking it describes, not its values
   (its world, prior and u_max are not published)."""
     return Section(
