@@ -494,10 +494,11 @@ seed at the median of the aware planner's time-averaged tr P over the {len(group
 
 On seed {aware.seed} the aware robot delivered {_share(aware.delivery_ratio)} of the packets (mean tr P
 {_f(aware.mean_trace_p)} m^2), the unaware one {_share(unaware.delivery_ratio)} ({_f(unaware.mean_trace_p)} m^2).
-Over the {len(groups["greedy_tgt"])} seeds of Fig. 8 (time averages over t > 50; "stuck": the robot moved less
-than 5 m in 200 steps):
+Over the {len(groups["greedy_tgt"])} seeds of Fig. 8 (time averages over t > 50; "moved < 5 m": the share of seeds on
+which the robot's path is shorter than 5 m in 200 steps; for the unaware robot these are starts near the sweet
+spot):
 
-{_table(["policy", "robot-target distance [m]", "median [m]", "robot-q_b [m]", "packets delivered", "stuck"], rows)}
+{_table(["policy", "robot-target [m]", "median [m]", "robot-q_b [m]", "packets delivered", "moved < 5 m"], rows)}
 
 - The paper: "the unaware approach positions the node at the sweet spot radius" (r_s = {sweet:g} m), "the
   communication-aware approach finds the motion trajectory that results in the best tradeoff between sensing and
