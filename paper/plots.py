@@ -205,7 +205,7 @@ def _marker_handles(color: str, marker: str, what: str) -> list[Any]:
 
 
 def fig4(record: EpisodeRecord, label: str) -> Any:
-    """The J_chnl robot's trajectory over the true SNR map, prior measurements and the threshold contour."""
+    """The J_chnl robot's trajectory over the true SNR map, with the prior measurements."""
     from matplotlib.lines import Line2D
 
     world = record.world
@@ -213,9 +213,8 @@ def fig4(record: EpisodeRecord, label: str) -> Any:
     fig = _figure(ONE_COLUMN + 0.9, ONE_COLUMN + 1.1)
     ax = fig.add_subplot()
     im = ax.imshow(world.truth_snr_db, origin="lower", extent=_extent(world), cmap="viridis", interpolation="nearest")
-    ax.contour(world.truth_snr_db, levels=[world.threshold_db], colors="white", linewidths=0.8, extent=_extent(world))
     prior = world.prior_measurements
-    ax.plot(prior[:, 0], prior[:, 1], ".", color="#E69F00", markersize=3, label="prior measurement (1 %)")
+    ax.plot(prior[:, 0], prior[:, 1], "o", mfc="white", mec="k", mew=0.4, markersize=2.6)
     line, *_ = _path(ax, record.positions, COLORS[1], f"{label} path")
     bs = _base_station(ax, world)
     _frame(ax, world)
