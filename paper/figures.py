@@ -549,6 +549,10 @@ def section_fig8(ctx: Context, out: Path) -> Section:
     pdr, _ = paired_difference([r.delivery_ratio for r in aware], [r.delivery_ratio for r in unaware])
     ratio = np.mean([r.mean_trace_p for r in unaware]) / np.mean([r.mean_trace_p for r in aware])
     holds = diff.high < 0 and pdr.low > 0
+    moved = [float(np.linalg.norm(np.diff(r.positions, axis=0), axis=1).sum()) >= 5.0 for r in aware]
+    stuck = [r for r, m in zip(aware, moved, strict=True) if not m]
+    stuck_p = float(np.mean([r.mean_trace_p for r in stuck])) if stuck else float("nan")
+    moving_p = float(np.mean([r.mean_trace_p for r, m in zip(aware, moved, strict=True) if m]))
     body = f"""tr E{{P_x(t|t)}} at the base station (the trace of the mean over channel realisations = the mean trace)
 against time on `paper_tracking`, {len(aware)} paired seeds (the same channel, prior samples, start, target path
 and sensing noise for both planners), with 95 % bands; (b) the probability that the packet of step t arrives.
@@ -564,8 +568,8 @@ and sensing noise for both planners), with 95 % bands; (b) the probability that 
 - The unaware robot sits at the sweet spot r_s = 5 m from the target, which starts 25.5 m from q_b, at the edge
   of the connected region (Fig. 7), so that spot is mostly disconnected: most of its packets are dropped and
   its P grows between the few that arrive. The paper's Fig. 8 shows the same gap (values not published).
-- The aware planner's band is wide: a few seeds on which it is stuck at its start (Fig. 7 (c)) keep the link
-  but track from far away."""
+- The aware planner's mean includes the seeds on which it stays at its start (Fig. 7 (c); {len(stuck)} of
+  {len(aware)}, mean tr P {_f(stuck_p)} m^2); over the other seeds its mean tr P is {_f(moving_p)} m^2."""
     return Section(
         "fig8",
         "Fig. 8: tr E{P(t|t)}, aware vs unaware",
@@ -627,7 +631,8 @@ packets (tr I_x = 0).
   {len(groups["unaware"])} seeds of Fig. 8 the unaware robot loses more than half of its packets on
   {_share(lost["unaware"])} of the seeds, the aware one on {_share(lost["greedy_tgt"])}.
 - Per packet received, the information on this run is {_f(per_packet["greedy_tgt"])} m^-2 (aware) and
-  {_f(per_packet["unaware"])} m^-2 (unaware): the aware robot gives up little sensing quality for the link."""
+  {_f(per_packet["unaware"])} m^-2 (unaware): the unaware robot's few packets are those sent on its way, before
+  it reaches the sweet spot, which is disconnected; the aware robot senses from a connected cell near it."""
     return Section(
         "fig9",
         "Fig. 9: instantaneous information innovation, one run",
@@ -721,6 +726,12 @@ def section_beyond(ctx: Context, out: Path) -> Section:
         if v != known
     }
     ml_better = float(np.mean(b.anmse["ml"])) < float(np.mean(b.anmse["true"]))
+    alpha_tp, _ = paired_difference(
+        [r.mean_trace_p for r in tracking["theta, alpha estimated"]], [r.mean_trace_p for r in tracking[known]]
+    )
+    alpha_pdr, _ = paired_difference(
+        [r.delivery_ratio for r in tracking["theta, alpha estimated"]], [r.delivery_ratio for r in tracking[known]]
+    )
     bullets = "\n".join(
         [
             f"- Estimating alpha makes the predictor's own ANMSE {_ci(inflation)} x that of the known-parameter "
@@ -754,7 +765,11 @@ def section_beyond(ctx: Context, out: Path) -> Section:
             ),
             "- Tracking: the J_tgt path is identical to the known-parameter one on "
             + ", ".join(f"{k} of {len(tracking[known])} seeds ({v})" for v, k in same_tracking.items())
-            + ";\n  the decisions are dominated by the measured cells (P(connected) 0 or 1) and the sensing term.",
+            + ".\n  Estimating theta alone changes (almost) nothing. Estimating alpha changes P(connected) "
+            "(Eq. 19's Q-function reads the\n  inflated variance) and with it the decisions: tr P "
+            f"{_ci(alpha_tp)} m^2 against known parameters, with {_ci(alpha_pdr, _pct)} more packets delivered:"
+            "\n  a miscalibrated variance costs tracking quality even though it leaves the channel prediction "
+            "itself unchanged.",
         ]
     )
     body = f"""Not in the paper: the planners of Figs. 5 and 8 (J_chnl on `paper_learning`, J_tgt on `paper_tracking`)
@@ -820,8 +835,12 @@ hence the same channel, prior samples, start, target path and noise). The single
 seed in Fig. 7 (c)): rules, not selections."""
 
 
-def render_results(sections: Mapping[str, Mapping[str, Any]], run: Mapping[str, Any]) -> str:
-    """RESULTS.md from the sections (in figure order) and the last run's metadata."""
+def render_results(
+    sections: Mapping[str, Mapping[str, Any]], run: Mapping[str, Any], full: Mapping[str, Any] | None = None
+) -> str:
+    """RESULTS.md from the sections (in figure order), the last run's metadata and the last full run's (every
+    figure in one run), if any."""
+    full = full or run
     summary = _table(
         ["figure", "the paper's claim", "holds?", "seeds"],
         [
@@ -843,10 +862,17 @@ def render_results(sections: Mapping[str, Mapping[str, Any]], run: Mapping[str, 
         "",
         summary,
         "",
-        f"Last run: `{run['command']}`, finished {run['finished']}, wall time {run['wall_time']} "
-        f"({run['workers']} worker process(es)) on {run['machine']}, a machine shared with other jobs. Seeds per",
-        f"Monte-Carlo figure: {run['sizes']}. Each section names its own run below.",
+        f"Last full run: `{full['command']}`, finished {full['finished']}, **wall time {full['wall_time']}** "
+        f"({full['workers']} worker process(es)) on {full['machine']}, a machine shared with other jobs. Seeds per "
+        f"Monte-Carlo figure: {full['sizes']}. Each section names its own run below.",
     ]
+    if run is not full:
+        parts += [
+            "",
+            f"Re-run since: `{run['command']}` ({run['sections']}; {run['wall_time']}, finished "
+            f"{run['finished']}); the results depend on the seeds only, so a re-run section reproduces the full run's",
+            "numbers.",
+        ]
     for f in FIGURES:
         if f not in sections:
             continue
@@ -914,9 +940,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "workers": workers,
         "machine": _machine(),
         "sizes": ", ".join(f"{k} {v}" for k, v in asdict(sizes).items()),
+        "sections": ", ".join(args.only or FIGURES),
     }
-    write_json(store, {"run": run, "sections": sections})
-    text = render_results(sections, run).encode()
+    full = run if not args.only else (saved.get("full_run") or saved.get("run"))
+    write_json(store, {"run": run, "full_run": full, "sections": sections})
+    text = render_results(sections, run, full).encode()
     results = out.parent / "RESULTS.md"
     atomic_write(results, lambda f: f.write(text))
     print(f"[paper.figures] figures in {out}, {results} ({wall:.0f} s)", file=sys.stderr)
