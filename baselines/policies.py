@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.residual import PLANNER_KEY, Residual, read_agent_file
+
 __all__ = [
     "NONMYOPIC_DEFAULTS",
     "OBJECTIVES",
@@ -345,28 +347,56 @@ class RandomPolicy(Policy):
 class SB3Policy(Policy):
     """A stable-baselines3 checkpoint; observations normalised with ``vecnormalize.pkl`` beside it if present.
 
+    A residual agent (``agent.json`` beside the checkpoint, see :mod:`baselines.residual`) gets the planner's
+    action as the observation entry ``planner`` and its output is added to it; it needs ``env``.
+
     Args:
-        path: the checkpoint (``.zip``).
+        path: the checkpoint (``.zip``); ``None`` with ``model`` given.
         env: the env it acts in (its observation keys and action space are checked against the model's).
         algo: the algorithm's lower-case name (``ppo``, ``sac``, ...; sb3_contrib's when installed).
         device: torch device of the loaded model.
+        model, vecnormalize, residual: a live model (e.g. during training) instead of ``path`` and the files
+            beside it.
     """
 
-    def __init__(self, path: str | Path, env: Any = None, algo: str = "ppo", device: str = "cpu"):
-        path = _checkpoint_path(str(path))
-        cls = _sb3_class(algo)
-        self.model = cls.load(str(path), device=device)
-        self.path = path
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        env: Any = None,
+        algo: str = "ppo",
+        device: str = "cpu",
+        *,
+        model: Any = None,
+        vecnormalize: Any = None,
+        residual: Residual | None = None,
+    ):
         self.vecnormalize = None
-        stats = path.with_name("vecnormalize.pkl")
-        if stats.is_file():
-            with stats.open("rb") as f:
-                vecnormalize = pickle.load(f)
-            vecnormalize.training = False
-            vecnormalize.norm_reward = False
-            self.vecnormalize = vecnormalize
+        if model is not None:
+            self.model = model
+            self.path = Path(path) if path is not None else Path("<live model>")
+            self.residual = residual
+            if vecnormalize is not None:
+                self.vecnormalize = _eval_copy(vecnormalize)
+        else:
+            path = _checkpoint_path(str(path))
+            cls = _sb3_class(algo)
+            self.model = cls.load(str(path), device=device)
+            self.path = path
+            self.residual = read_agent_file(path)
+            stats = path.with_name("vecnormalize.pkl")
+            if stats.is_file():
+                with stats.open("rb") as f:
+                    self.vecnormalize = _eval_copy(pickle.load(f))
         space = self.model.observation_space
         self._keys = tuple(space.spaces) if hasattr(space, "spaces") and isinstance(space.spaces, Mapping) else None
+        self._env: Any = None
+        self._vector = False
+        if self.residual is not None:
+            if env is None:
+                raise ValueError(f"sb3 checkpoint {self.path}: a residual agent needs its env")
+            if self._keys is None or PLANNER_KEY not in self._keys:
+                raise ValueError(f"sb3 checkpoint {self.path}: a residual agent's observation needs {PLANNER_KEY!r}")
+            self._env, self._vector = _bind(env)
         if env is not None:
             self._check(env)
 
@@ -375,10 +405,11 @@ class SB3Policy(Policy):
         obs_space = native.single_observation_space if vector else native.observation_space
         act_space = native.single_action_space if vector else native.action_space
         if self._keys is not None:
-            missing = sorted(set(self._keys) - set(obs_space.spaces))
+            keys = [k for k in self._keys if not (self.residual is not None and k == PLANNER_KEY)]
+            missing = sorted(set(keys) - set(obs_space.spaces))
             if missing:
                 raise ValueError(f"sb3 checkpoint {self.path}: the env's observation lacks the keys {missing}")
-            for key in self._keys:
+            for key in keys:
                 want, got = self.model.observation_space[key].shape, obs_space[key].shape
                 if want != got:
                     raise ValueError(f"sb3 checkpoint {self.path}: observation {key!r} has shape {got}, model {want}")
@@ -395,11 +426,28 @@ class SB3Policy(Policy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[Any, Any]:
+        planner = None
+        if self.residual is not None:
+            planner = self.residual.planner(self._env, self._vector)
+            observation = {**observation, PLANNER_KEY: planner}
         if self._keys is not None and isinstance(observation, Mapping):
             observation = {key: observation[key] for key in self._keys}
         if self.vecnormalize is not None:
             observation = self.vecnormalize.normalize_obs(observation)
-        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        action, state = self.model.predict(
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
+        )
+        if planner is not None and self.residual is not None:
+            action = self.residual.combine(planner, action)
+        return action, state
+
+
+def _eval_copy(vecnormalize: Any) -> Any:
+    """A frozen copy of VecNormalize statistics for evaluation (no updates, raw rewards)."""
+    out = copy.copy(vecnormalize)
+    out.training = False
+    out.norm_reward = False
+    return out
 
 
 def _sb3_class(algo: str) -> type:

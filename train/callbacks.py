@@ -1,0 +1,378 @@
+"""Callbacks and helpers of ``train.ppo``: timing, episode statistics, atomic checkpoints, paired validation,
+progress bar.
+
+Checkpoints and validations run at the start of a rollout (after the previous PPO update), so a checkpoint
+holds a model trained on every step it counts, and ``num_timesteps`` is a whole number of rollouts: a
+``--resume`` then ends at exactly the total of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
+
+from baselines.residual import AGENT_FILE, Residual
+
+__all__ = [
+    "CheckpointCallback",
+    "EpisodeStatsCallback",
+    "ProgressBarCallback",
+    "TimedVecEnv",
+    "TimingCallback",
+    "ValidationCallback",
+    "atomic_write_text",
+    "save_agent",
+]
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Writes ``text`` to ``path`` through a temporary file and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _atomic_save(path: Path, save: Callable[[str], None]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        save(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_agent(
+    folder: Path,
+    model: Any,
+    vecnormalize: VecNormalize | None,
+    residual: Residual | None,
+    extra: dict[str, Any] | None = None,
+) -> None:
+    """``model.zip``, ``vecnormalize.pkl`` (if any), ``agent.json`` (residual spec) and ``progress.json``
+    (``num_timesteps`` and ``extra``), each atomically; ``progress.json`` last (it marks a complete save)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    _atomic_save(folder / "model.zip", lambda tmp: model.save(tmp))
+    if os.path.exists(folder / "model.zip.zip"):  # pragma: no cover - SB3 appends .zip only without a suffix
+        os.remove(folder / "model.zip.zip")
+    if vecnormalize is not None:
+        _atomic_save(folder / "vecnormalize.pkl", vecnormalize.save)
+    atomic_write_text(folder / AGENT_FILE, json.dumps({"residual": None if residual is None else residual.to_dict()}))
+    progress = {"num_timesteps": int(model.num_timesteps), **(extra or {})}
+    atomic_write_text(folder / "progress.json", json.dumps(progress, indent=2))
+
+
+class TimedVecEnv(VecEnvWrapper):
+    """Accumulates the seconds spent in the wrapped env's ``reset``/``step_wait`` (the env's own time)."""
+
+    def __init__(self, venv: VecEnv):
+        super().__init__(venv)
+        self.env_seconds = 0.0
+        self.env_steps = 0
+
+    def reset(self):
+        t0 = time.perf_counter()
+        obs = self.venv.reset()
+        self.env_seconds += time.perf_counter() - t0
+        return obs
+
+    def step_wait(self):
+        t0 = time.perf_counter()
+        out = self.venv.step_wait()
+        self.env_seconds += time.perf_counter() - t0
+        self.env_steps += self.num_envs
+        return out
+
+
+class TimingCallback(BaseCallback):
+    """Splits the wall time into rollout collection and PPO update; the env's and the planner's share of the
+    collection come from :class:`TimedVecEnv` and the residual wrapper. ``phases`` holds other callbacks'
+    seconds (checkpoints, validation) so they are not counted as update time."""
+
+    def __init__(self, timed: TimedVecEnv, planner: Any = None):
+        super().__init__()
+        self.timed = timed
+        self.planner = planner
+        self.phases: dict[str, float] = {"checkpoint": 0.0, "validation": 0.0}
+        self.rollout_seconds = 0.0
+        self.steps = 0
+        self._t_rollout = 0.0
+        self._phases_at_start = 0.0
+        self._t0 = time.perf_counter()
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.perf_counter()
+        self._steps0 = self.model.num_timesteps
+
+    def _on_rollout_start(self) -> None:
+        # Runs before the other callbacks' rollout start: their checkpoint/validation time is subtracted.
+        self._t_rollout = time.perf_counter()
+        self._phases_at_start = sum(self.phases.values())
+
+    def _on_rollout_end(self) -> None:
+        inside = sum(self.phases.values()) - self._phases_at_start
+        self.rollout_seconds += time.perf_counter() - self._t_rollout - inside
+        split = self.split()
+        for key, value in split.items():
+            self.logger.record(f"time/{key}", value)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def split(self) -> dict[str, float]:
+        """Seconds and fractions of the wall time so far."""
+        wall = time.perf_counter() - self._t0
+        env = self.timed.env_seconds
+        planner = getattr(self.planner, "planner_seconds", 0.0)
+        other = sum(self.phases.values())
+        # The rollout time includes the env (timed inside it) and the planner (in the wrapper, outside it).
+        inference = max(self.rollout_seconds - env - planner, 0.0)
+        update = max(wall - self.rollout_seconds - other, 0.0)
+        steps = self.model.num_timesteps - self._steps0 if self.model is not None else 0
+        out = {
+            "wall_s": wall,
+            "steps": float(steps),
+            "steps_per_s": steps / wall if wall > 0 else 0.0,
+            "env_s": env,
+            "planner_s": planner,
+            "inference_s": inference,
+            "update_s": update,
+            "checkpoint_s": self.phases["checkpoint"],
+            "validation_s": self.phases["validation"],
+        }
+        for key in ("env", "planner", "inference", "update", "checkpoint", "validation"):
+            out[f"{key}_frac"] = out[f"{key}_s"] / wall if wall > 0 else 0.0
+        return out
+
+
+class EpisodeStatsCallback(BaseCallback):
+    """Logs ``rollout/ep_mean_trace_p``: the time-averaged tr P of the episodes ended in the last rollout (the
+    evaluation metric, from ``info["trace_p"]``), next to VecMonitor's ``ep_rew_mean``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._sums: np.ndarray | None = None
+        self._counts: np.ndarray | None = None
+        self._done: list[float] = []
+
+    def _on_step(self) -> bool:
+        infos = self.locals["infos"]
+        dones = self.locals["dones"]
+        if self._sums is None:
+            self._sums = np.zeros(len(infos))
+            self._counts = np.zeros(len(infos))
+        assert self._counts is not None
+        for i, info in enumerate(infos):
+            if "trace_p" in info:
+                self._sums[i] += float(info["trace_p"])
+                self._counts[i] += 1
+            if dones[i] and self._counts[i] > 0:
+                self._done.append(self._sums[i] / self._counts[i])
+                self._sums[i] = 0.0
+                self._counts[i] = 0
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self._done:
+            self.logger.record("rollout/ep_mean_trace_p", float(np.mean(self._done)))
+            self._done = []
+
+
+class CheckpointCallback(BaseCallback):
+    """Saves ``out/checkpoint/`` (see :func:`save_agent`) every ``freq`` steps, at a rollout start."""
+
+    def __init__(
+        self,
+        folder: Path,
+        freq: int,
+        vecnormalize: VecNormalize | None,
+        residual: Residual | None,
+        timing: TimingCallback | None = None,
+        extra: Callable[[], dict[str, Any]] | None = None,
+    ):
+        super().__init__()
+        self.folder = folder
+        self.freq = int(freq)
+        self.vecnormalize = vecnormalize
+        self.residual = residual
+        self.timing = timing
+        self.extra = extra
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        self._last = self.model.num_timesteps
+
+    def _on_rollout_start(self) -> None:
+        if self.freq > 0 and self.model.num_timesteps - self._last >= self.freq:
+            self.save()
+
+    def save(self) -> None:
+        t0 = time.perf_counter()
+        save_agent(self.folder, self.model, self.vecnormalize, self.residual, self.extra() if self.extra else None)
+        self._last = self.model.num_timesteps
+        if self.timing is not None:
+            self.timing.phases["checkpoint"] += time.perf_counter() - t0
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class ValidationCallback(BaseCallback):
+    """Paired validation against the baselines every ``freq`` steps (and at the start), at a rollout start.
+
+    The current model acts deterministically through the episode runner of ``baselines`` (one env, the same
+    seeds as the baselines, which are run once), and ``eval/mean_trace_p``, ``eval/<baseline>_mean_trace_p``
+    and ``eval/diff_vs_best`` (paired mean difference to the best baseline; negative: the agent is better) go
+    to the log. The best model so far (lowest mean tr P) is saved to ``out/best/``.
+    """
+
+    def __init__(
+        self,
+        env_id: str,
+        scenario: str | None,
+        overrides: dict[str, Any],
+        seeds: Sequence[int],
+        baselines: Sequence[str],
+        freq: int,
+        out: Path,
+        vecnormalize: VecNormalize | None,
+        residual: Residual | None,
+        timing: TimingCallback | None = None,
+        log: Callable[[str], None] = print,
+    ):
+        super().__init__()
+        self.env_id = env_id
+        self.scenario = scenario
+        self.overrides = overrides
+        self.seeds = list(seeds)
+        self.baselines = list(baselines)
+        self.freq = int(freq)
+        self.out = out
+        self.vecnormalize = vecnormalize
+        self.residual = residual
+        self.timing = timing
+        self.log = log
+        self.reference: dict[str, np.ndarray] = {}
+        self.history: list[dict[str, float]] = []
+        self.best = float("inf")
+        self._last = -(10**18)
+
+    def _on_training_start(self) -> None:
+        from baselines.runner import Chunk, run_chunk
+
+        t0 = time.perf_counter()
+        cache = self.out / "validation_baselines.json"
+        key = {"env_id": self.env_id, "scenario": self.scenario, "overrides": repr(sorted(self.overrides.items()))}
+        cached = json.loads(cache.read_text()) if cache.is_file() else {}
+        if cached.get("key") == key and cached.get("seeds") == self.seeds:
+            self.reference = {k: np.asarray(v) for k, v in cached["trace_p"].items()}
+        for spec in self.baselines:
+            if spec not in self.reference:
+                chunk = Chunk(self.env_id, spec, tuple(self.seeds), self.scenario, self.overrides)
+                self.reference[spec] = np.array([r.mean_trace_p for r in run_chunk(chunk)])
+        atomic_write_text(
+            cache,
+            json.dumps(
+                {"key": key, "seeds": self.seeds, "trace_p": {k: v.tolist() for k, v in self.reference.items()}}
+            ),
+        )
+        self.best = (
+            float(json.loads((self.out / "best" / "progress.json").read_text()).get("mean_trace_p", np.inf))
+            if (self.out / "best" / "progress.json").is_file()
+            else float("inf")
+        )
+        if self.timing is not None:
+            self.timing.phases["validation"] += time.perf_counter() - t0
+
+    def _on_rollout_start(self) -> None:
+        if self.freq > 0 and self.model.num_timesteps - self._last >= self.freq:
+            self.validate()
+
+    def evaluate(self) -> np.ndarray:
+        """Mean tr P of the current model on each validation seed."""
+        from baselines.policies import SB3Policy
+        from baselines.runner import make_env, run_episode
+
+        env = make_env(self.env_id, self.scenario, self.overrides)
+        try:
+            policy = SB3Policy(model=self.model, vecnormalize=self.vecnormalize, residual=self.residual, env=env)
+            return np.array([run_episode(env, policy, s).mean_trace_p for s in self.seeds])
+        finally:
+            env.close()
+
+    def validate(self) -> dict[str, float]:
+        t0 = time.perf_counter()
+        self._last = self.model.num_timesteps
+        agent = self.evaluate()
+        row: dict[str, float] = {"num_timesteps": float(self.model.num_timesteps), "mean_trace_p": float(agent.mean())}
+        best_name = min(self.reference, key=lambda k: self.reference[k].mean()) if self.reference else None
+        for name, values in self.reference.items():
+            row[f"{name}_mean_trace_p"] = float(values.mean())
+        if best_name is not None:
+            row["diff_vs_best"] = float((agent - self.reference[best_name]).mean())
+        for key, value in row.items():
+            if key != "num_timesteps":
+                self.logger.record(f"eval/{key}", value)
+        self.history.append(row)
+        text = " ".join(f"{k}={v:.4g}" for k, v in row.items())
+        self.log(f"[validation] {text} (best baseline: {best_name}, {len(self.seeds)} seeds)")
+        if row["mean_trace_p"] < self.best:
+            self.best = row["mean_trace_p"]
+            save_agent(self.out / "best", self.model, self.vecnormalize, self.residual, {"mean_trace_p": self.best})
+        atomic_write_text(self.out / "validation.json", json.dumps(self.history, indent=1))
+        if self.timing is not None:
+            self.timing.phases["validation"] += time.perf_counter() - t0
+        return row
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class ProgressBarCallback(BaseCallback):
+    """A tqdm bar over the total steps (``initial`` = the steps of a resumed checkpoint)."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = int(total)
+        self.bar: Any = None
+
+    def _on_training_start(self) -> None:
+        import sys
+
+        from tqdm import tqdm
+
+        tty = sys.stderr.isatty()
+        self.bar = tqdm(
+            total=self.total,
+            initial=self.model.num_timesteps,
+            unit="step",
+            dynamic_ncols=tty,
+            mininterval=0.5 if tty else 30.0,
+        )
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None

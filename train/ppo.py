@@ -1,0 +1,274 @@
+"""``python -m train.ppo --config train/configs/<name>.yaml [--resume] [--total-timesteps N] [--out DIR]``.
+
+SB3 PPO on the native vector env (``commaware.sb3``): the config's RL-Zoo hyperparameters (see
+:mod:`train.config`), ``VecMonitor`` episode statistics, optional ``VecNormalize`` (saved beside the checkpoint
+as ``vecnormalize.pkl``), the residual-over-a-planner wrapper when ``env_wrapper`` names
+``train.wrappers.PlannerResidual``, TensorBoard logs (``DIR/tb``), checkpoints (``DIR/checkpoint``: model,
+VecNormalize, ``agent.json``, ``progress.json``; each written atomically), a paired validation against the
+baselines on training-range seeds (``DIR/validation.json``, ``eval/*`` in TensorBoard), a progress bar, and
+the time split (``DIR/throughput.json``). The final agent is ``DIR/model.zip`` (+ ``vecnormalize.pkl``,
+``agent.json``): evaluate it with ``python -m baselines.evaluate --policies sb3:DIR/model.zip,...``.
+
+``--resume`` continues from ``DIR/checkpoint`` and ends at the same total number of steps as an uninterrupted
+run (the total is rounded up to whole rollouts, n_steps x n_envs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from train.config import PPO_KEYS, ConfigError, TrainConfig, load_config
+
+__all__ = ["build_env", "main", "ppo_kwargs", "train"]
+
+RESIDUAL_WRAPPER = "train.wrappers.PlannerResidual"
+
+
+def _linear(value: float):
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * value
+
+    return schedule
+
+
+def ppo_kwargs(cfg: TrainConfig) -> dict[str, Any]:
+    """The PPO constructor's arguments of ``cfg`` (RL Zoo's ``lin_<x>`` schedules understood)."""
+    import torch
+    from torch import nn
+
+    out: dict[str, Any] = {}
+    for key in PPO_KEYS:
+        if key in cfg.hyperparams:
+            value = cfg.hyperparams[key]
+            if isinstance(value, str) and value.startswith("lin_"):
+                value = _linear(float(value[4:]))
+            out[key] = value
+    policy = cfg.hyperparams.get("policy", "MultiInputPolicy")
+    if "." in policy:
+        module, _, name = policy.rpartition(".")
+        try:
+            policy = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError) as e:
+            raise ConfigError(f"{cfg.path}: {cfg.env_id}.policy {policy!r} cannot be imported: {e}") from e
+    out["policy"] = policy
+    kwargs = cfg.hyperparams.get("policy_kwargs")
+    if isinstance(kwargs, str):
+        try:
+            kwargs = eval(kwargs, {"dict": dict, "nn": nn, "torch": torch})
+        except Exception as e:
+            raise ConfigError(f"{cfg.path}: {cfg.env_id}.policy_kwargs {kwargs!r}: {e}") from e
+    if kwargs:
+        out["policy_kwargs"] = dict(kwargs)
+    return out
+
+
+def _normalize_kwargs(cfg: TrainConfig) -> dict[str, Any] | None:
+    value = cfg.hyperparams.get("normalize", False)
+    if isinstance(value, str):
+        try:
+            value = eval(value, {"dict": dict})
+        except Exception as e:
+            raise ConfigError(f"{cfg.path}: {cfg.env_id}.normalize {value!r}: {e}") from e
+    if value is True:
+        return {}
+    if not value:
+        return None
+    if not isinstance(value, dict):
+        raise ConfigError(f"{cfg.path}: {cfg.env_id}.normalize must be a bool or a dict string, got {value!r}")
+    return dict(value)
+
+
+def residual_kwargs(cfg: TrainConfig) -> dict[str, Any] | None:
+    """The keyword arguments of the residual wrapper, or None; other wrappers raise ``ConfigError``."""
+    wrappers = cfg.hyperparams.get("env_wrapper")
+    if wrappers is None:
+        return None
+    out = None
+    for item in wrappers if isinstance(wrappers, list) else [wrappers]:
+        name, kwargs = next(iter(item.items())) if isinstance(item, dict) else (item, {})
+        if name != RESIDUAL_WRAPPER:
+            raise ConfigError(
+                f"{cfg.path}: {cfg.env_id}.env_wrapper {name!r} is not supported by train.ppo (native vector env); "
+                f"supported: {RESIDUAL_WRAPPER}"
+            )
+        out = dict(kwargs or {})
+    return out
+
+
+def build_env(cfg: TrainConfig, seed: int, normalize_path: Path | None = None):
+    """(VecNormalize or VecMonitor env, TimedVecEnv, residual wrapper or None, Residual or None)."""
+    from commaware.sb3 import make_sb3_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from baselines.residual import Residual
+    from train.callbacks import TimedVecEnv
+    from train.wrappers import PlannerResidualVecEnv
+
+    env_kwargs = cfg.env_kwargs
+    n_envs = int(cfg.hyperparams["n_envs"])
+    venv: Any = make_sb3_vec_env(cfg.env_id, n_envs, seed=seed, num_threads=cfg.train["env_threads"], **env_kwargs)
+    timed = TimedVecEnv(venv)
+    venv = timed
+    residual_wrapper = None
+    residual = None
+    rkw = residual_kwargs(cfg)
+    if rkw is not None:
+        try:
+            residual = Residual.from_dict(rkw)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{cfg.path}: {cfg.env_id}.env_wrapper {RESIDUAL_WRAPPER}: {e}") from e
+        residual_wrapper = PlannerResidualVecEnv(venv, threads=cfg.train["planner_threads"], **residual.to_dict())
+        venv = residual_wrapper
+    venv = VecMonitor(venv)
+    norm = _normalize_kwargs(cfg)
+    if norm is not None:
+        if normalize_path is not None and normalize_path.is_file():
+            venv = VecNormalize.load(str(normalize_path), venv)
+            venv.training = True
+        else:
+            gamma = cfg.hyperparams.get("gamma", 0.99)
+            venv = VecNormalize(venv, gamma=gamma, **norm)
+    return venv, timed, residual_wrapper, residual
+
+
+def _rollout(cfg: TrainConfig) -> int:
+    return int(cfg.hyperparams.get("n_steps", 2048)) * int(cfg.hyperparams["n_envs"])
+
+
+def train(
+    cfg: TrainConfig, out: Path, resume: bool = False, total_timesteps: int | None = None, log=print
+) -> dict[str, Any]:
+    """Trains (or resumes) the config's agent into ``out``; returns the run's summary (also ``summary.json``)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from baselines.runner import EVAL_SEED0
+    from train.callbacks import (
+        CheckpointCallback,
+        EpisodeStatsCallback,
+        ProgressBarCallback,
+        TimingCallback,
+        ValidationCallback,
+        atomic_write_text,
+        save_agent,
+    )
+
+    torch.set_num_threads(int(cfg.train["torch_threads"]))
+    rollout = _rollout(cfg)
+    requested = int(total_timesteps if total_timesteps is not None else cfg.hyperparams["n_timesteps"])
+    total = -(-requested // rollout) * rollout
+    ckpt = out / "checkpoint"
+    progress: dict[str, Any] = {}
+    if resume:
+        if not (ckpt / "progress.json").is_file():
+            raise FileNotFoundError(f"--resume: no checkpoint in {ckpt} (progress.json missing)")
+        progress = json.loads((ckpt / "progress.json").read_text())
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(cfg.path, out / "config.yaml") if cfg.path.is_file() and not resume else None
+    n_envs = int(cfg.hyperparams["n_envs"])
+    resumes = int(progress.get("resumes", -1)) + 1 if resume else 0
+    # A resumed run draws fresh training worlds (the next block of training seeds).
+    seed = (int(cfg.train["seed"]) + n_envs * resumes) % (EVAL_SEED0 - n_envs)
+    venv, timed, residual_wrapper, residual = build_env(cfg, seed, ckpt / "vecnormalize.pkl" if resume else None)
+    vecnormalize = venv if isinstance(venv, VecNormalize) else None
+    kwargs = ppo_kwargs(cfg)
+    device = cfg.train["device"]
+    if resume:
+        model = PPO.load(str(ckpt / "model.zip"), env=venv, device=device, tensorboard_log=str(out / "tb"))
+        log(f"resumed from {ckpt} at {model.num_timesteps} steps (seed block {resumes})")
+    else:
+        policy = kwargs.pop("policy")
+        model = PPO(policy, venv, tensorboard_log=str(out / "tb"), seed=int(cfg.train["seed"]), device=device, **kwargs)
+    timing = TimingCallback(timed, residual_wrapper)
+    extra = lambda: {"total_timesteps": total, "resumes": resumes, "seed": seed}  # noqa: E731
+    checkpoint = CheckpointCallback(ckpt, int(cfg.train["checkpoint_freq"]), vecnormalize, residual, timing, extra)
+    callbacks: list[Any] = [timing, EpisodeStatsCallback(), checkpoint]
+    validation = None
+    if int(cfg.train["eval_freq"]) > 0 and int(cfg.train["eval_episodes"]) > 0:
+        seed0 = int(cfg.train["eval_seed0"])
+        validation = ValidationCallback(
+            cfg.env_id,
+            cfg.scenario,
+            cfg.overrides,
+            list(range(seed0, seed0 + int(cfg.train["eval_episodes"]))),
+            list(cfg.train["eval_baselines"]),
+            int(cfg.train["eval_freq"]),
+            out,
+            vecnormalize,
+            residual,
+            timing,
+            log,
+        )
+        callbacks.append(validation)
+    if cfg.train["progress_bar"]:
+        callbacks.append(ProgressBarCallback(total))
+    remaining = total - int(model.num_timesteps)
+    log(f"training {cfg.env_id} ({cfg.scenario or 'default'}) to {total} steps ({remaining} to go) -> {out}")
+    t0 = time.perf_counter()
+    if remaining > 0:
+        model.learn(
+            remaining,
+            callback=CallbackList(callbacks),
+            reset_num_timesteps=not resume,
+            tb_log_name="ppo",
+            progress_bar=False,
+        )
+    wall = time.perf_counter() - t0
+    checkpoint.save()
+    if validation is not None and remaining > 0:
+        validation.validate()
+    save_agent(out, model, vecnormalize, residual, extra())
+    split = timing.split() if timing.model is not None else {}
+    summary = {
+        "env_id": cfg.env_id,
+        "scenario": cfg.scenario,
+        "num_timesteps": int(model.num_timesteps),
+        "total_timesteps": total,
+        "wall_s": wall,
+        "throughput": split,
+        "command": " ".join(sys.argv),
+        "validation": validation.history if validation is not None else [],
+    }
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    atomic_write_text(out / "throughput.json", json.dumps(split, indent=2))
+    venv.close()
+    log(f"done: {model.num_timesteps} steps in {wall:.0f} s; time split {json.dumps(_rounded(split))}")
+    return summary
+
+
+def _rounded(d: dict[str, float]) -> dict[str, float]:
+    return {k: round(v, 3) for k, v in d.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m train.ppo", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", required=True, help="RL-Zoo YAML config (train/configs/*.yaml)")
+    parser.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint")
+    parser.add_argument("--total-timesteps", type=int, default=None, help="override n_timesteps")
+    parser.add_argument("--out", default=None, help="output folder (default: train.out or runs/train/<stem>)")
+    args = parser.parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out or cfg.train["out"] or Path("runs") / "train" / Path(args.config).stem)
+    try:
+        train(cfg, out, resume=args.resume, total_timesteps=args.total_timesteps, log=lambda s: print(s, flush=True))
+    except (ConfigError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

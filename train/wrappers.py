@@ -1,0 +1,126 @@
+"""The residual-over-a-planner wrappers: the observation gets the planner's action, the action is added to it.
+
+The planner (``planner_action`` of the Rust core) reads only the robot's belief, never the truth. The math
+(``clip(planner + scale * clip(r, -1, 1), -1, 1)``) and the spec are :class:`baselines.residual.Residual`, so
+training and evaluation (``sb3:<path.zip>`` with ``agent.json`` beside it) share one copy.
+
+- :class:`PlannerResidual`: a ``gymnasium.Wrapper`` of a single env (RL Zoo's ``env_wrapper``).
+- :class:`PlannerResidualVecEnv`: an SB3 ``VecEnvWrapper`` of ``commaware.sb3.SB3VecEnv`` (what ``train.ppo``
+  uses); the planner actions of the sub-envs are computed on ``threads`` threads (Rust releases the GIL).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+from baselines.residual import PLANNER_KEY, Residual
+
+__all__ = ["PlannerResidual", "PlannerResidualVecEnv", "residual_observation_space"]
+
+
+def residual_observation_space(space: gym.spaces.Dict) -> gym.spaces.Dict:
+    """``space`` plus ``planner``: Box(-1, 1, (2,), float32)."""
+    if not isinstance(space, gym.spaces.Dict):
+        raise ValueError(f"a residual agent needs a Dict observation space, got {type(space).__name__}")
+    if PLANNER_KEY in space.spaces:
+        raise ValueError(f"the observation already has {PLANNER_KEY!r}")
+    return gym.spaces.Dict({**space.spaces, PLANNER_KEY: gym.spaces.Box(-1.0, 1.0, (2,), np.float32)})
+
+
+def _check_action_space(space: gym.Space) -> None:
+    if not (isinstance(space, gym.spaces.Box) and space.shape == (2,)):
+        raise ValueError(f"a residual agent needs the continuous action space Box(-1, 1, (2,)), got {space}")
+
+
+class PlannerResidual(gym.Wrapper):
+    """Single-env residual wrapper (keyword arguments: those of :class:`baselines.residual.Residual`)."""
+
+    def __init__(self, env: gym.Env, **residual: Any):
+        super().__init__(env)
+        _check_action_space(env.action_space)
+        self.residual = Residual.from_dict(residual)
+        self.observation_space = residual_observation_space(env.observation_space)
+        self._plan = np.zeros(2, dtype=np.float32)
+
+    def _observe(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        self._plan = self.residual.planner(self.env.unwrapped, vector=False)
+        return {**obs, PLANNER_KEY: self._plan}
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        return self._observe(obs), info
+
+    def step(self, action: Any):
+        obs, reward, terminated, truncated, info = self.env.step(self.residual.combine(self._plan, action))
+        return self._observe(obs), reward, terminated, truncated, info
+
+
+class PlannerResidualVecEnv(VecEnvWrapper):
+    """Residual wrapper of an SB3 VecEnv over a native commaware batch (``commaware.sb3``), possibly wrapped.
+
+    ``planner_seconds`` accumulates the time spent in the planner (for the throughput split).
+    """
+
+    def __init__(self, venv: VecEnv, threads: int = 2, **residual: Any):
+        _check_action_space(venv.action_space)
+        self.residual = Residual.from_dict(residual)
+        super().__init__(venv, observation_space=residual_observation_space(venv.observation_space))
+        self._batch = _native(venv)._batch
+        self._pool = ThreadPoolExecutor(threads) if threads > 1 and venv.num_envs > 1 else None
+        self._plan = np.zeros((venv.num_envs, 2), dtype=np.float32)
+        self.planner_seconds = 0.0
+
+    def _planner_actions(self) -> np.ndarray:
+        import time
+
+        t0 = time.perf_counter()
+        r = self.residual
+
+        def one(i: int) -> np.ndarray:
+            return np.asarray(self._batch.planner_action(i, r.objective, r.gamma, r.horizon, r.beam_width))
+
+        idx = range(self.num_envs)
+        rows = list(self._pool.map(one, idx)) if self._pool is not None else [one(i) for i in idx]
+        self.planner_seconds += time.perf_counter() - t0
+        return np.stack(rows).astype(np.float32)
+
+    def reset(self):
+        obs = self.venv.reset()
+        self._plan = self._planner_actions()
+        return {**obs, PLANNER_KEY: self._plan}
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(self.residual.combine(self._plan, actions))
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._plan = self._planner_actions()
+        for i in np.flatnonzero(dones):
+            # The sub-env has already reset: the planner's action at the final state is gone. Zeros (no
+            # suggestion) only enter the value bootstrap of a truncated episode's last step.
+            final = infos[i].get("terminal_observation")
+            if final is not None:
+                infos[i]["terminal_observation"] = {**final, PLANNER_KEY: np.zeros(2, dtype=np.float32)}
+        return {**obs, PLANNER_KEY: self._plan}, rewards, dones, infos
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+        self.venv.close()
+
+
+def _native(venv: Any) -> Any:
+    """The native commaware batch under SB3 VecEnv wrappers."""
+    seen = venv
+    for _ in range(32):
+        if hasattr(seen, "venv") and hasattr(seen.venv, "_batch"):
+            return seen.venv
+        if not hasattr(seen, "venv"):
+            break
+        seen = seen.venv
+    raise ValueError(f"PlannerResidualVecEnv needs an SB3 VecEnv over a native commaware batch, got {venv!r}")
