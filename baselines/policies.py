@@ -444,7 +444,8 @@ class SB3Policy(Policy):
 
 def _eval_copy(vecnormalize: Any) -> Any:
     """A frozen copy of VecNormalize statistics for evaluation (no updates, raw rewards)."""
-    out = copy.copy(vecnormalize)
+    out = object.__new__(type(vecnormalize))  # copy.copy would pickle it: a loaded VecNormalize cannot be
+    out.__dict__.update(vecnormalize.__dict__)
     out.training = False
     out.norm_reward = False
     return out

@@ -1,0 +1,175 @@
+"""train/: configs (RL-Zoo format, clear errors), the extractor and residual wrappers, a tiny PPO run and its
+--resume, and every committed agent stepping through the evaluation harness."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from baselines.policies import make_policy
+from baselines.residual import PLANNER_KEY, Residual
+from baselines.runner import Chunk, make_env, run_chunk
+from tests.test_envs import SMALL
+from train.config import ConfigError, load_config, parse_config
+from train.ppo import main as ppo_main
+
+ROOT = Path(__file__).resolve().parents[1]
+AGENTS = sorted(p for p in (ROOT / "train" / "agents").glob("*/model.zip"))
+CONFIGS = sorted((ROOT / "train" / "configs").glob("*.yaml"))
+TRACKING = "commaware/TargetTracking-v0"
+
+
+def tiny_config(**train: object) -> dict:
+    """A residual PPO config on the SMALL world: 2 sub-envs, 32-step rollouts, 20-step episodes."""
+    return {
+        TRACKING: {
+            "n_envs": 2,
+            "n_timesteps": 128,
+            "policy": "train.policies.MapPolicy",
+            "policy_kwargs": "dict(net_arch=dict(pi=[8], vf=[8]), zero_init_action=True, "
+            "features_extractor_kwargs=dict(channels=(4,), features_dim=8))",
+            "normalize": "dict(norm_obs=False, norm_reward=True)",
+            "env_kwargs": {
+                **{k: list(v) if isinstance(v, tuple) else v for k, v in SMALL.items()},
+                "max_episode_steps": 20,
+                "reward_mode": "neg_trace_p",
+            },
+            "env_wrapper": [{"train.wrappers.PlannerResidual": {"horizon": 2, "beam_width": 2, "scale": 0.5}}],
+            "n_steps": 32,
+            "batch_size": 32,
+            "n_epochs": 1,
+        },
+        "train": {
+            "checkpoint_freq": 64,
+            "eval_freq": 64,
+            "eval_episodes": 2,
+            "eval_baselines": ["greedy_tgt", "nonmyopic:horizon=2,beam_width=2"],
+            "progress_bar": False,
+            **train,
+        },
+    }
+
+
+def write(tmp_path: Path, data: dict, name: str = "cfg.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
+def test_committed_configs_parse(path):
+    cfg = load_config(path)
+    assert cfg.env_id in ("commaware/TargetTracking-v0", "commaware/CommAware-v0", "commaware/ChannelLearning-v0")
+
+
+def test_bad_configs_name_the_problem(tmp_path):
+    with pytest.raises(ConfigError, match=r"config file not found: .*missing\.yaml"):
+        load_config(tmp_path / "missing.yaml")
+    good = tiny_config()
+    bad = {**good, TRACKING: {**good[TRACKING], "n_epoch": 3}}
+    with pytest.raises(ConfigError, match=r"unknown hyperparameter commaware/TargetTracking-v0\.n_epoch"):
+        parse_config(bad)
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) train\.torch_thread"):
+        parse_config({**good, "train": {"torch_thread": 1}})
+    with pytest.raises(ConfigError, match=r"unknown top-level key.*trian"):
+        parse_config({**good, "trian": {}})
+    with pytest.raises(ConfigError, match=r"env_kwargs.*not_a_key"):
+        parse_config({TRACKING: {**good[TRACKING], "env_kwargs": {"not_a_key": 1}}})
+    with pytest.raises(ConfigError, match=r"frame_stack.*not supported"):
+        parse_config({TRACKING: {**good[TRACKING], "frame_stack": 4}})
+    with pytest.raises(ConfigError, match="held-out"):
+        parse_config({**good, "train": {"seed": 9999}})
+    # The CLI prints the error and exits 2.
+    assert ppo_main(["--config", str(tmp_path / "missing.yaml")]) == 2
+    assert ppo_main(["--config", str(write(tmp_path, bad))]) == 2
+    # --resume without a checkpoint names the folder.
+    assert ppo_main(["--config", str(write(tmp_path, good)), "--resume", "--out", str(tmp_path / "none")]) == 2
+
+
+def test_map_cnn_takes_small_maps():
+    import torch
+
+    from train.extractors import MapCNN
+
+    env = gym.make(TRACKING)
+    extractor = MapCNN(env.observation_space)
+    obs = {k: torch.as_tensor(v[None]) for k, v in env.observation_space.sample().items()}
+    vector = sum(int(np.prod(env.observation_space[k].shape)) for k in ("robot", "target", "time"))
+    assert extractor(obs).shape == (1, 128 + vector) == (1, extractor.features_dim)
+
+
+def test_residual_wrapper_with_zero_action_is_the_planner():
+    from train.wrappers import PlannerResidual
+
+    base = gym.make(TRACKING, max_episode_steps=6, **SMALL)
+    env = PlannerResidual(gym.make(TRACKING, max_episode_steps=6, **SMALL), horizon=3, beam_width=4)
+    assert PLANNER_KEY in env.observation_space.spaces
+    obs, _ = env.reset(seed=1)
+    base.reset(seed=1)
+    for _ in range(6):
+        planner = base.unwrapped.planner_action("tgt", None, 3, 4)
+        np.testing.assert_array_equal(obs[PLANNER_KEY], planner)
+        obs, _, _, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+        _, _, _, _, base_info = base.step(planner)
+        assert info["trace_p"] == base_info["trace_p"]
+    assert truncated
+    r = Residual(scale=0.5)
+    np.testing.assert_allclose(r.combine(np.array([0.9, -0.2], np.float32), np.array([1.0, 3.0])), [1.0, 0.3])
+
+
+# SB3's advisory on the float maps "seeming to be an image" (see tests/test_sb3.py) is not raised by PPO's
+# construction; no warning filter is needed here.
+@pytest.mark.slow
+def test_tiny_training_run_and_resume(tmp_path):
+    cfg = write(tmp_path, tiny_config())
+    out = tmp_path / "run"
+    assert ppo_main(["--config", str(cfg), "--out", str(out)]) == 0
+    progress = json.loads((out / "checkpoint" / "progress.json").read_text())
+    assert progress["num_timesteps"] == 128
+    for name in ("model.zip", "vecnormalize.pkl", "agent.json", "summary.json", "throughput.json"):
+        assert (out / name).is_file(), name
+    assert list((out / "tb").iterdir())
+    assert json.loads((out / "agent.json").read_text())["residual"]["horizon"] == 2
+    history = json.loads((out / "validation.json").read_text())
+    assert history[0]["num_timesteps"] == 0 and "diff_vs_best" in history[0]
+    # Zero-initialised action head: the untrained agent is its planner (paired difference exactly 0).
+    assert history[0]["mean_trace_p"] == history[0]["nonmyopic:horizon=2,beam_width=2_mean_trace_p"]
+    assert history[0]["diff_vs_best"] == 0.0
+    # Resume to 256 (not a multiple of the 64-step rollout would be rounded up; this one is exact).
+    assert ppo_main(["--config", str(cfg), "--out", str(out), "--resume", "--total-timesteps", "256"]) == 0
+    assert json.loads((out / "progress.json").read_text())["num_timesteps"] == 256
+    assert json.loads((out / "checkpoint" / "progress.json").read_text())["resumes"] == 1
+    # The agent it wrote runs through the harness like any checkpoint.
+    overrides = {**SMALL, "max_episode_steps": 5}
+    (record,) = run_chunk(Chunk(TRACKING, f"sb3:{out / 'model.zip'}", (10000,), None, overrides))
+    assert record.n_steps == 5 and np.isfinite(record.mean_trace_p)
+
+
+@pytest.mark.parametrize("path", AGENTS, ids=[p.parent.name for p in AGENTS])
+def test_committed_agent_steps_through_the_harness(path):
+    cfg = load_config(path.parent / "config.yaml")
+    overrides = {**cfg.overrides, "max_episode_steps": 4}
+    env = make_env(cfg.env_id, cfg.scenario, overrides)
+    policy = make_policy(f"sb3:{path}", env)
+    model = policy.model
+    keys = set(env.observation_space.spaces) | ({PLANNER_KEY} if policy.residual is not None else set())
+    assert set(model.observation_space.spaces) == keys
+    assert model.action_space == env.action_space
+    obs, _ = env.reset(seed=10000)
+    action, _ = policy.predict(obs)
+    assert env.action_space.contains(np.asarray(action, dtype=np.float32))
+    (record,) = run_chunk(Chunk(cfg.env_id, f"sb3:{path}", (10000,), cfg.scenario, overrides))
+    assert record.n_steps == 4 and np.isfinite(record.mean_trace_p)
+    assert (path.parent / "vecnormalize.pkl").is_file() == ("normalize" in cfg.hyperparams)
+
+
+def test_some_agent_is_committed():
+    assert AGENTS, "train/agents/ holds no agent"
