@@ -125,6 +125,30 @@ def test_residual_wrapper_with_zero_action_is_the_planner():
     np.testing.assert_allclose(r.combine(np.array([0.9, -0.2], np.float32), np.array([1.0, 3.0])), [1.0, 0.3])
 
 
+def test_planner_twins_share_the_world():
+    from commaware.sb3 import make_sb3_vec_env
+
+    from train.wrappers import PlannedTwinVecEnv, PlannerResidualVecEnv
+
+    kw = {"horizon": 2, "beam_width": 2}
+    native = make_sb3_vec_env(TRACKING, 4, max_episode_steps=5, reward_mode="neg_trace_p", **SMALL)
+    twin = PlannedTwinVecEnv(native, threads=2, **kw)
+    twin.seed(3)
+    venv = PlannerResidualVecEnv(twin, threads=2, indices=twin.indices, **kw)
+    obs = venv.reset()
+    assert venv.num_envs == 2 and obs["maps"].shape[0] == 2
+    for t in range(7):
+        # A zero residual is the planner: each env and its twin do the same thing in the same world.
+        obs, rewards, dones, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        assert list(rewards) == [0.0, 0.0]
+        assert all(info["twin_trace_p"] == info["trace_p"] for info in infos)
+        assert list(dones) == [t % 5 == 4] * 2
+    obs, rewards, _, infos = venv.step(np.ones((2, 2), dtype=np.float32))
+    for reward, info in zip(rewards, infos, strict=True):
+        assert reward == pytest.approx(info["twin_trace_p"] - info["trace_p"], rel=1e-6)
+    venv.close()
+
+
 # SB3's advisory on the float maps "seeming to be an image" (see tests/test_sb3.py) is not raised by PPO's
 # construction; no warning filter is needed here.
 @pytest.mark.slow

@@ -141,6 +141,7 @@ class TimingCallback(BaseCallback):
         wall = time.perf_counter() - self._t0
         env = self.timed.env_seconds
         planner = getattr(self.planner, "planner_seconds", 0.0)
+        planner += getattr(getattr(self.planner, "twin", None), "planner_seconds", 0.0)
         other = sum(self.phases.values())
         # The rollout time includes the env (timed inside it) and the planner (in the wrapper, outside it).
         inference = max(self.rollout_seconds - env - planner, 0.0)
@@ -164,35 +165,48 @@ class TimingCallback(BaseCallback):
 
 class EpisodeStatsCallback(BaseCallback):
     """Logs ``rollout/ep_mean_trace_p``: the time-averaged tr P of the episodes ended in the last rollout (the
-    evaluation metric, from ``info["trace_p"]``), next to VecMonitor's ``ep_rew_mean``."""
+    evaluation metric, from ``info["trace_p"]``), next to VecMonitor's ``ep_rew_mean``; with a planner twin also
+    ``rollout/ep_diff_trace_p_vs_twin`` (paired, negative: better than the planner)."""
 
     def __init__(self) -> None:
         super().__init__()
         self._sums: np.ndarray | None = None
         self._counts: np.ndarray | None = None
         self._done: list[float] = []
+        self._twin_sums: np.ndarray | None = None
+        self._twin_done: list[float] = []
 
     def _on_step(self) -> bool:
         infos = self.locals["infos"]
         dones = self.locals["dones"]
         if self._sums is None:
             self._sums = np.zeros(len(infos))
+            self._twin_sums = np.zeros(len(infos))
             self._counts = np.zeros(len(infos))
-        assert self._counts is not None
+        assert self._counts is not None and self._twin_sums is not None
         for i, info in enumerate(infos):
             if "trace_p" in info:
                 self._sums[i] += float(info["trace_p"])
+                self._twin_sums[i] += float(info.get("twin_trace_p", np.nan))
                 self._counts[i] += 1
             if dones[i] and self._counts[i] > 0:
                 self._done.append(self._sums[i] / self._counts[i])
+                self._twin_done.append(self._twin_sums[i] / self._counts[i])
                 self._sums[i] = 0.0
+                self._twin_sums[i] = 0.0
                 self._counts[i] = 0
         return True
 
     def _on_rollout_end(self) -> None:
         if self._done:
             self.logger.record("rollout/ep_mean_trace_p", float(np.mean(self._done)))
+            if np.all(np.isfinite(self._twin_done)):
+                # Paired with the planner twin (train.planner_twin): agent minus twin, negative is better.
+                self.logger.record(
+                    "rollout/ep_diff_trace_p_vs_twin", float(np.mean(self._done) - np.mean(self._twin_done))
+                )
             self._done = []
+            self._twin_done = []
 
 
 class CheckpointCallback(BaseCallback):

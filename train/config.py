@@ -65,6 +65,7 @@ TRAIN_DEFAULTS: dict[str, Any] = {
     "torch_threads": 1,  # torch.set_num_threads
     "env_threads": 1,  # rayon threads of the native batch
     "planner_threads": 2,  # threads computing the residual's planner actions (the GIL is released)
+    "planner_twin": False,  # residual only: reward relative to a twin env on the same seed following the planner
     "checkpoint_freq": 50_000,  # steps between checkpoints (rounded to whole rollouts)
     "eval_freq": 100_000,  # steps between paired validations (0: none)
     "eval_seed0": 9000,  # validation seeds (training range; the final evaluation uses 10000+)

@@ -109,22 +109,33 @@ def build_env(cfg: TrainConfig, seed: int, normalize_path: Path | None = None):
 
     from baselines.residual import Residual
     from train.callbacks import TimedVecEnv
-    from train.wrappers import PlannerResidualVecEnv
+    from train.wrappers import PlannedTwinVecEnv, PlannerResidualVecEnv
 
     env_kwargs = cfg.env_kwargs
     n_envs = int(cfg.hyperparams["n_envs"])
-    venv: Any = make_sb3_vec_env(cfg.env_id, n_envs, seed=seed, num_threads=cfg.train["env_threads"], **env_kwargs)
+    twin = bool(cfg.train["planner_twin"])
+    n_native = 2 * n_envs if twin else n_envs
+    venv: Any = make_sb3_vec_env(cfg.env_id, n_native, seed=seed, num_threads=cfg.train["env_threads"], **env_kwargs)
     timed = TimedVecEnv(venv)
     venv = timed
     residual_wrapper = None
     residual = None
     rkw = residual_kwargs(cfg)
+    if twin and rkw is None:
+        raise ConfigError(f"{cfg.path}: train.planner_twin needs the {RESIDUAL_WRAPPER} env_wrapper (its planner)")
     if rkw is not None:
         try:
             residual = Residual.from_dict(rkw)
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{cfg.path}: {cfg.env_id}.env_wrapper {RESIDUAL_WRAPPER}: {e}") from e
-        residual_wrapper = PlannerResidualVecEnv(venv, threads=cfg.train["planner_threads"], **residual.to_dict())
+        threads = cfg.train["planner_threads"]
+        indices = None
+        if twin:
+            venv = PlannedTwinVecEnv(venv, threads=threads, **residual.to_dict())
+            venv.seed(seed)
+            indices = venv.indices
+        residual_wrapper = PlannerResidualVecEnv(venv, threads=threads, indices=indices, **residual.to_dict())
+        residual_wrapper.twin = venv if twin else None
         venv = residual_wrapper
     venv = VecMonitor(venv)
     norm = _normalize_kwargs(cfg)

@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from baselines.residual import PLANNER_KEY, Residual
 
-__all__ = ["PlannerResidual", "PlannerResidualVecEnv", "residual_observation_space"]
+__all__ = ["PlannedTwinVecEnv", "PlannerResidual", "PlannerResidualVecEnv", "residual_observation_space"]
 
 
 def residual_observation_space(space: gym.spaces.Dict) -> gym.spaces.Dict:
@@ -66,11 +66,13 @@ class PlannerResidualVecEnv(VecEnvWrapper):
     ``planner_seconds`` accumulates the time spent in the planner (for the throughput split).
     """
 
-    def __init__(self, venv: VecEnv, threads: int = 2, **residual: Any):
+    def __init__(self, venv: VecEnv, threads: int = 2, indices: list[int] | None = None, **residual: Any):
         _check_action_space(venv.action_space)
         self.residual = Residual.from_dict(residual)
         super().__init__(venv, observation_space=residual_observation_space(venv.observation_space))
         self._batch = _native(venv)._batch
+        # Native sub-env of each of our envs (a PlannedTwinVecEnv below hides the twins).
+        self._indices = list(indices) if indices is not None else list(range(venv.num_envs))
         self._pool = ThreadPoolExecutor(threads) if threads > 1 and venv.num_envs > 1 else None
         self._plan = np.zeros((venv.num_envs, 2), dtype=np.float32)
         self.planner_seconds = 0.0
@@ -84,7 +86,7 @@ class PlannerResidualVecEnv(VecEnvWrapper):
         def one(i: int) -> np.ndarray:
             return np.asarray(self._batch.planner_action(i, r.objective, r.gamma, r.horizon, r.beam_width))
 
-        idx = range(self.num_envs)
+        idx = self._indices
         rows = list(self._pool.map(one, idx)) if self._pool is not None else [one(i) for i in idx]
         self.planner_seconds += time.perf_counter() - t0
         return np.stack(rows).astype(np.float32)
@@ -114,13 +116,98 @@ class PlannerResidualVecEnv(VecEnvWrapper):
         self.venv.close()
 
 
-def _native(venv: Any) -> Any:
-    """The native commaware batch under SB3 VecEnv wrappers."""
+def _adapter(venv: Any) -> Any:
+    """The ``commaware.sb3.SB3VecEnv`` under SB3 VecEnv wrappers."""
     seen = venv
     for _ in range(32):
         if hasattr(seen, "venv") and hasattr(seen.venv, "_batch"):
-            return seen.venv
+            return seen
         if not hasattr(seen, "venv"):
             break
         seen = seen.venv
-    raise ValueError(f"PlannerResidualVecEnv needs an SB3 VecEnv over a native commaware batch, got {venv!r}")
+    raise ValueError(f"needs an SB3 VecEnv over a native commaware batch (commaware.sb3), got {venv!r}")
+
+
+def _native(venv: Any) -> Any:
+    """The native commaware batch under SB3 VecEnv wrappers."""
+    return _adapter(venv).venv
+
+
+class PlannedTwinVecEnv(VecEnvWrapper):
+    """Training-only variance reduction: every env has a twin on the same seed that follows the planner.
+
+    Wraps a native batch of ``2 n`` sub-envs (seeded in pairs: sub-envs ``2i`` and ``2i + 1`` share every
+    episode's world, target path and sensing noise, see ``commaware.vector``) and exposes the ``n`` even ones.
+    The odd twin always takes the planner's action; the reward of env i is its own reward minus its twin's, so
+    the world's luck (most of the variance of tr P) cancels and what is left is the effect of deviating from the
+    planner. With ``reward_mode="neg_trace_p"`` it is ``tr P_twin - tr P_agent`` (positive: better than the
+    planner). Infos get ``twin_trace_p``. Evaluation does not use it (the agent's policy never sees the twin).
+    """
+
+    def __init__(self, venv: VecEnv, threads: int = 2, **residual: Any):
+        if venv.num_envs % 2:
+            raise ValueError(f"PlannedTwinVecEnv needs an even number of sub-envs, got {venv.num_envs}")
+        self.residual = Residual.from_dict(residual)
+        super().__init__(venv)
+        self.num_envs = venv.num_envs // 2
+        self._batch = _native(venv)._batch
+        self._pool = ThreadPoolExecutor(threads) if threads > 1 and self.num_envs > 1 else None
+        self.indices = list(range(0, venv.num_envs, 2))
+        self.planner_seconds = 0.0
+
+    def seed(self, seed: int | None = None):
+        """Sub-envs ``2i`` and ``2i + 1`` get ``seed + i`` (so they are twins)."""
+        if seed is None:
+            return [None] * self.num_envs
+        _adapter(self.venv)._seeds = [int(seed) + i // 2 for i in range(self.venv.num_envs)]
+        return [int(seed) + i for i in range(self.num_envs)]
+
+    def _twin_actions(self) -> np.ndarray:
+        import time
+
+        t0 = time.perf_counter()
+        r = self.residual
+
+        def one(i: int) -> np.ndarray:
+            return np.asarray(self._batch.planner_action(i, r.objective, r.gamma, r.horizon, r.beam_width))
+
+        idx = range(1, self.venv.num_envs, 2)
+        rows = list(self._pool.map(one, idx)) if self._pool is not None else [one(i) for i in idx]
+        self.planner_seconds += time.perf_counter() - t0
+        return np.stack(rows).astype(np.float32)
+
+    @staticmethod
+    def _even(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {k: v[0::2] for k, v in obs.items()}
+
+    def reset(self):
+        return self._even(self.venv.reset())
+
+    def step_async(self, actions: np.ndarray) -> None:
+        full = np.empty((self.venv.num_envs, *np.shape(actions)[1:]), dtype=np.float32)
+        full[0::2] = actions
+        full[1::2] = self._twin_actions()
+        self.venv.step_async(full)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        if not np.array_equal(dones[0::2], dones[1::2]):
+            raise RuntimeError("twin sub-envs ended at different steps")
+        out_infos = []
+        for i in range(self.num_envs):
+            info = dict(infos[2 * i])
+            if "trace_p" in infos[2 * i + 1]:
+                info["twin_trace_p"] = infos[2 * i + 1]["trace_p"]
+            out_infos.append(info)
+        return self._even(obs), rewards[0::2] - rewards[1::2], dones[0::2], out_infos
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return self.venv.get_attr(attr_name)[: self.num_envs]
+
+    def env_is_wrapped(self, wrapper_class: Any, indices: Any = None) -> list[bool]:
+        return [False] * self.num_envs
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+        self.venv.close()
