@@ -4,7 +4,7 @@
 # follows the planner (train.planner_twin): the world's luck cancels, the return is T x (planner - agent) mean tr P.
 commaware/TargetTracking-v0:
   n_envs: 8
-  n_timesteps: 143360
+  n_timesteps: 112640
   policy: train.policies.MapPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0, zero_init_action=True, features_extractor_kwargs=dict(channels=(16, 32, 32), features_dim=128))"
   normalize: "dict(norm_obs=False, norm_reward=True)"
@@ -33,7 +33,7 @@ train:
   planner_threads: 2
   planner_twin: true
   checkpoint_freq: 30720
-  eval_freq: 47104
+  eval_freq: 37888
   eval_seed0: 9000
   eval_episodes: 20
   eval_baselines: [greedy_tgt, nonmyopic]
