@@ -14,18 +14,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from tests import golden
+from tests import golden, test_envs
 
-SMALL = {
-    "x": (0.0, 20.0),
-    "y": (0.0, 20.0),
-    "base_station": (14.1, 14.1),
-    "map_shape": (8, 8),
-    "prior_fraction": 0.02,
-    "target_x0": (5.0, 5.0),
-    "threshold_db": -45.0,
-    "max_episode_steps": 7,  # several autoresets in a short run
-}
+SMALL = {**test_envs.SMALL, "max_episode_steps": 7}  # several autoresets in a short run
 
 CHILD = r"""
 import hashlib, json, sys
