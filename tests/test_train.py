@@ -197,3 +197,39 @@ def test_committed_agent_steps_through_the_harness(path):
 
 def test_some_agent_is_committed():
     assert AGENTS, "train/agents/ holds no agent"
+
+
+@pytest.mark.slow
+def test_a_run_killed_at_any_moment_resumes_to_the_same_total(tmp_path):
+    # Nothing lost (issue 10): SIGKILL a real training process once it has written a checkpoint, then
+    # --resume: the checkpoint is complete (written atomically), and the run ends at the requested total.
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cfg = write(tmp_path, tiny_config(checkpoint_freq=64, eval_freq=10_000))
+    out = tmp_path / "run"
+    total = 1024
+    cmd = [sys.executable, "-m", "train.ppo", "--config", str(cfg), "--out", str(out), "--total-timesteps", str(total)]
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    progress = out / "checkpoint" / "progress.json"
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if progress.is_file() and json.loads(progress.read_text())["num_timesteps"] >= 128:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run ended before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    killed_at = json.loads(progress.read_text())["num_timesteps"]
+    assert 0 < killed_at < total
+    assert ppo_main(["--config", str(cfg), "--out", str(out), "--resume", "--total-timesteps", str(total)]) == 0
+    assert json.loads((out / "progress.json").read_text())["num_timesteps"] == total
+    assert json.loads((out / "checkpoint" / "progress.json").read_text())["resumes"] == 1
