@@ -404,3 +404,42 @@ def test_sb3_checkpoint_with_vecnormalize(tmp_path):
     assert make_policy(f"sb3:{path}", env).vecnormalize is None
     with pytest.raises(ValueError, match="action space"):
         make_policy(f"sb3:{path}", make_env(TRACKING, overrides={**FAST, "action_type": "discrete"}))
+
+
+def test_an_evaluation_killed_while_writing_leaves_only_complete_files(tmp_path):
+    # Nothing lost (issue 10): SIGKILL a real `python -m baselines.evaluate` as soon as its first output appears.
+    # Every file under its final name is complete (CSV rows all have the header's width, PNGs end with IEND);
+    # only hidden .tmp files may be partial.
+    import json
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "eval"
+    sets = [a for k, v in {**SMALL, "max_episode_steps": 5}.items() for a in ("--set", f"{k}={v!r}")]
+    cmd = [sys.executable, "-m", "baselines.evaluate", "--policies", "greedy_tgt,random", "--episodes", "3"]
+    cmd += ["--workers", "1", "--quiet", "--save-steps", "--out", str(out), *sets]
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if out.is_dir() and any(not p.name.startswith(".") for p in out.iterdir()):
+                break
+            time.sleep(0.001)
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    files = [p for p in out.iterdir() if not p.name.startswith(".")]
+    assert files, "the run was killed before writing anything"
+    for p in files:
+        if p.suffix == ".csv":
+            rows = list(csv.reader(p.read_text().splitlines()))
+            assert len(rows) > 1 and all(len(r) == len(rows[0]) for r in rows), p
+        elif p.suffix == ".png":
+            assert p.read_bytes().endswith(b"IEND\xaeB`\x82"), p
+        elif p.suffix == ".json":
+            json.loads(p.read_text())
