@@ -784,7 +784,7 @@ pub fn plan_horizon(
             }
             cache.extend(ctx.predictor.point_beliefs(&new_pts)?);
         }
-        let mut scored: Vec<(f64, PathNode)> = Vec::with_capacity(children.len());
+        let mut scored: Vec<PathNode> = Vec::with_capacity(children.len());
         for (&(b, c, p), bp) in children.iter().zip(&belief_pts) {
             let parent = &beam[b];
             let info = ctx.sensing.info_trace(p, *target);
@@ -809,23 +809,15 @@ pub fn plan_horizon(
                 return Err(CoreError::InvalidState(format!("the objective is not finite at {p:?}: {v}")));
             }
             let first = if h == 0 { c } else { parent.first };
-            scored.push((parent.value + v, PathNode { pos: p, first, value: parent.value + v, path }));
+            scored.push(PathNode { pos: p, first, value: parent.value + v, path });
         }
         evaluations += scored.len();
-        // Stable: ties keep the expansion order.
-        let mut order: Vec<usize> = (0..scored.len()).collect();
-        order.sort_by(|&i, &j| scored[j].0.total_cmp(&scored[i].0));
+        // A stable sort: ties keep the expansion order. Then the best per end cell, then the best B.
+        let mut ranked: Vec<(PathNode, [u64; 2])> =
+            scored.into_iter().zip(belief_pts.iter().map(|p| key(*p))).collect();
+        ranked.sort_by(|a, b| b.0.value.total_cmp(&a.0.value));
         let mut seen = std::collections::HashSet::new();
-        let mut next = Vec::with_capacity(hz.beam_width);
-        for i in order {
-            if seen.insert(key(belief_pts[i])) {
-                next.push(scored[i].1.clone());
-                if next.len() == hz.beam_width {
-                    break;
-                }
-            }
-        }
-        beam = next;
+        beam = ranked.into_iter().filter(|(_, k)| seen.insert(*k)).map(|(node, _)| node).take(hz.beam_width).collect();
     }
     let best = &beam[0];
     let u = first_controls[best.first];

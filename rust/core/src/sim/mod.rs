@@ -47,7 +47,7 @@ use std::sync::Arc;
 use crate::channel::{ChannelMap, ChannelSimulator, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, Workspace, dist};
-use crate::planning::{self, HorizonConfig, Objective, PlanContext, PlannerConfig};
+use crate::planning::{self, GammaSchedule, HorizonConfig, Objective, PlanContext, PlannerConfig};
 use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above, probability_above_f32_into};
 use crate::rng::{Stream, stream};
 use crate::simd::multiversion;
@@ -234,6 +234,8 @@ pub struct Sim {
     sensing: SensingModel,
     target_model: TargetModel,
     planner: PlannerConfig,
+    /// gamma(t) of J_tot (the scenario's schedule, validated once).
+    gamma: GammaSchedule,
     /// Where each episode's ground truth comes from (shared by the sims of a batch).
     truth_source: Arc<TruthSource>,
     ep: Option<Episode>,
@@ -296,6 +298,7 @@ impl Sim {
         });
         Ok(Self {
             sensing: scenario.sensing(),
+            gamma: scenario.gamma_schedule()?,
             scenario,
             truth_ws,
             belief_ws,
@@ -323,6 +326,7 @@ impl Sim {
             sensing: self.sensing,
             target_model: self.target_model,
             planner: self.planner,
+            gamma: self.gamma,
             truth_source: Arc::clone(&self.truth_source),
             ep: None,
         }
@@ -501,7 +505,7 @@ impl Sim {
         let alpha_hat = ep.predictor.alpha_db2();
         let (x_pred, _) = ep.kf.predict();
         let tr_max = planning::max_info_trace(&self.sensing);
-        let gamma = s.gamma_schedule()?.gamma(ep.t);
+        let gamma = self.gamma.gamma(ep.t);
         let (avg_before, mse_before) = (ep.avg_var_db2, ep.mse_db2);
 
         // The decision's objectives from the belief before measuring, read at the centre c of
@@ -632,11 +636,8 @@ impl Sim {
             ]
         });
         let time = [clip(ep.t as f64 / s.max_episode_steps as f64, 0.0, 1.0)];
-        let gamma = if s.task == Task::CommAware {
-            Some([clip(s.gamma_schedule()?.gamma(ep.t), 0.0, GAMMA_CLIP)])
-        } else {
-            None
-        };
+        let gamma =
+            if s.task == Task::CommAware { Some([clip(self.gamma.gamma(ep.t), 0.0, GAMMA_CLIP)]) } else { None };
         Ok((Observation { maps, robot, target, time, gamma }, stats))
     }
 
@@ -691,7 +692,7 @@ impl Sim {
         let ep = self.episode()?;
         let s = &self.scenario;
         let gamma = match (objective, gamma) {
-            ("tot", None) => Some(s.gamma_schedule()?.gamma(ep.t)),
+            ("tot", None) => Some(self.gamma.gamma(ep.t)),
             (_, g) => g,
         };
         let objective = Objective::from_name(objective, gamma)?;
