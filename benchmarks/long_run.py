@@ -24,6 +24,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -116,26 +117,38 @@ def incremental_vs_batch(n: int, seed: int = 0) -> float:
     return float(max(np.max(np.abs(m1 - m2)), np.max(np.abs(v1 - v2))))
 
 
-def near_singular() -> list[str]:
-    """Two measurements a hair apart, with and without a nugget: what happens (one line each)."""
+#: The near-singular append case: three measurements, then a 4th of value NEAR_Y appended near the 1st.
+NEAR_X = np.array([[1.0, 1.0], [5.0, 2.0], [2.0, 6.0]])
+NEAR_Y = np.array([-50.0, -55.0, -52.0])
+
+
+def near_singular_append(noise_var: float, gap: float) -> tuple[Any, Any, np.ndarray, Exception | None]:
+    """Fits NEAR_X, NEAR_Y, then adds a 4th measurement ``gap`` metres from the 1st: ``(pred, ref, x_new, error)``,
+    ``ref`` the batch fit of all four (``None`` when ``add`` raised ``error``)."""
     import commaware
 
+    pred = commaware.ChannelPredictor((20.0, 20.0), alpha=4.0, beta=10.0, noise_var=noise_var)
+    pred.fit(NEAR_X, NEAR_Y)
+    x_new = NEAR_X[0] + [gap, 0.0]
+    try:
+        pred.add(x_new, -50.5)
+    except commaware.InvalidParameterError as e:
+        return pred, None, x_new, e
+    ref = commaware.ChannelPredictor((20.0, 20.0), alpha=4.0, beta=10.0, noise_var=noise_var)
+    ref.fit(np.vstack([NEAR_X, x_new]), np.append(NEAR_Y, -50.5))
+    return pred, ref, x_new, None
+
+
+def near_singular() -> list[str]:
+    """Two measurements a hair apart, with and without a nugget: what happens (one line each)."""
     lines = []
-    X = np.array([[1.0, 1.0], [5.0, 2.0], [2.0, 6.0]])
-    y = np.array([-50.0, -55.0, -52.0])
     for noise_var in (0.0, 1e-6, 1.0):
         for gap in (1e-12, 1e-6, 1e-3):
-            pred = commaware.ChannelPredictor((20.0, 20.0), alpha=4.0, beta=10.0, noise_var=noise_var)
-            pred.fit(X, y)
-            x_new = X[0] + [gap, 0.0]
-            try:
-                pred.add(x_new, -50.5)
-            except commaware.InvalidParameterError as e:
+            pred, ref, _, e = near_singular_append(noise_var, gap)
+            if e is not None:
                 assert "x" in str(e) and "duplicate" in str(e), e
                 lines.append(f"| {noise_var:g} | {gap:g} | clear error: `{str(e)[:70]}...` |")
                 continue
-            ref = commaware.ChannelPredictor((20.0, 20.0), alpha=4.0, beta=10.0, noise_var=noise_var)
-            ref.fit(np.vstack([X, x_new]), np.append(y, -50.5))
             Q = np.array([[1.0, 1.0], [3.0, 3.0]])
             (m1, v1), (m2, v2) = pred.predict(Q), ref.predict(Q)
             assert np.all(np.isfinite(m1)) and np.all(v1 >= 0.0)

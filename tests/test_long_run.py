@@ -3,7 +3,6 @@ and unit tests of near-singular Cholesky appends and of incremental vs batch fit
 
 from __future__ import annotations
 
-import commaware
 import numpy as np
 import pytest
 
@@ -26,22 +25,14 @@ def test_incremental_adds_equal_a_batch_fit():
 @pytest.mark.parametrize("noise_var", [0.0, 1e-6, 1.0])
 @pytest.mark.parametrize("gap", [0.0, 1e-12, 1e-9, 1e-6, 1e-3])
 def test_near_singular_cholesky_appends_are_a_clear_error_or_correct(noise_var, gap):
-    X = np.array([[1.0, 1.0], [5.0, 2.0], [2.0, 6.0]])
-    y = np.array([-50.0, -55.0, -52.0])
-    pred = commaware.ChannelPredictor((20.0, 20.0), alpha=4.0, beta=10.0, noise_var=noise_var)
-    pred.fit(X, y)
-    x_new = X[0] + [gap, 0.0]
-    try:
-        pred.add(x_new, -50.5)
-    except commaware.InvalidParameterError as e:
+    pred, ref, x_new, e = long_run.near_singular_append(noise_var, gap)
+    if e is not None:
         assert noise_var == 0.0, f"a nugget must make any append well-posed: {e}"
         assert "invalid x: duplicate position" in str(e) and "noise_var > 0" in str(e)
         assert pred.n_measurements == 3  # unchanged on error
-        mean, _ = pred.predict(X)
-        np.testing.assert_array_equal(mean, y)  # still interpolates its samples
+        mean, _ = pred.predict(long_run.NEAR_X)
+        np.testing.assert_array_equal(mean, long_run.NEAR_Y)  # still interpolates its samples
         return
-    ref = commaware.ChannelPredictor((20.0, 20.0), alpha=4.0, beta=10.0, noise_var=noise_var)
-    ref.fit(np.vstack([X, x_new]), np.append(y, -50.5))
     Q = np.array([[1.0, 1.0], [3.0, 3.0], [1.0 + gap / 2, 1.0]])
     (m1, v1), (m2, v2) = pred.predict(Q), ref.predict(Q)
     assert np.all(np.isfinite(m1)) and np.all(np.isfinite(v1)) and np.all(v1 >= 0.0)
