@@ -3,6 +3,7 @@ and unit tests of near-singular Cholesky appends and of incremental vs batch fit
 
 from __future__ import annotations
 
+import commaware  # noqa: F401  (registers the env ids)
 import numpy as np
 import pytest
 
