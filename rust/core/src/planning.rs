@@ -578,31 +578,43 @@ impl<'a> Evaluator<'a> {
     /// `averaged_variance_after_many` are much cheaper per point than single calls).
     fn values(&self, qs: &[Point]) -> Result<Vec<ObjectiveValue>> {
         let ctx = self.ctx;
-        let info = |q: Point| ctx.sensing.info_trace(q, self.target);
-        let j_tgt = |q: Point, mean: f64, var: f64| probability_above(mean, var, ctx.threshold_db) * info(q);
-        let out = |raw: f64, normalized: f64| ObjectiveValue { raw, normalized };
         let bq: Vec<Point> = qs.iter().map(|q| self.belief_point(*q)).collect();
         Ok(match self.objective {
-            Objective::Unaware => qs.iter().map(|&q| out(info(q), info(q) / self.tr_max)).collect(),
+            Objective::Unaware => {
+                qs.iter().map(|&q| self.pointwise(q, self.target, f64::NAN, f64::NAN, f64::NAN)).collect()
+            }
             Objective::ChnlOptimal => {
                 let after = ctx.predictor.averaged_variance_after_many(&bq, Some(&self.mask))?;
-                after.iter().map(|a| out(self.avg_now_db2 - a, (self.avg_now_db2 - a) / self.alpha_db2)).collect()
+                let out = |raw: f64| ObjectiveValue { raw, normalized: raw / self.alpha_db2 };
+                after.iter().map(|a| out(self.avg_now_db2 - a)).collect()
             }
-            Objective::Chnl => {
-                let (_, var) = ctx.predictor.predict_many(&bq)?;
-                var.iter().map(|&s2| out(s2, s2 / self.alpha_db2)).collect()
-            }
-            Objective::Tgt | Objective::Tot { .. } => {
-                let gamma = if let Objective::Tot { gamma } = self.objective { gamma } else { 0.0 };
+            Objective::Chnl | Objective::Tgt | Objective::Tot { .. } => {
                 let (mean, var) = ctx.predictor.predict_many(&bq)?;
-                let mut v = Vec::with_capacity(qs.len());
-                for ((&q, &m), &s2) in qs.iter().zip(&mean).zip(&var) {
-                    let j = j_tgt(q, m, s2);
-                    v.push(out(j + gamma * s2, j / self.tr_max + gamma * s2 / self.alpha_db2));
-                }
-                v
+                qs.iter()
+                    .zip(mean.iter().zip(&var))
+                    .map(|(&q, (&m, &s2))| self.pointwise(q, self.target, m, s2, s2))
+                    .collect()
             }
         })
+    }
+
+    /// The objective at position `q` with the target at `target`, from the belief at q's belief
+    /// point (every objective but `ChnlOptimal`, which is NaN here): `var_db2` enters
+    /// P(connected), `chnl_var_db2` is the variance J_chnl scores (the same for one step; the
+    /// variance after the path's earlier measurements in [`plan_horizon`]).
+    fn pointwise(&self, q: Point, target: Point, mean_db: f64, var_db2: f64, chnl_var_db2: f64) -> ObjectiveValue {
+        let out = |raw: f64, normalized: f64| ObjectiveValue { raw, normalized };
+        let info = || self.ctx.sensing.info_trace(q, target);
+        match self.objective {
+            Objective::Unaware => out(info(), info() / self.tr_max),
+            Objective::Chnl => out(chnl_var_db2, chnl_var_db2 / self.alpha_db2),
+            Objective::Tgt | Objective::Tot { .. } => {
+                let gamma = if let Objective::Tot { gamma } = self.objective { gamma } else { 0.0 };
+                let j = probability_above(mean_db, var_db2, self.ctx.threshold_db) * info();
+                out(j + gamma * chnl_var_db2, j / self.tr_max + gamma * chnl_var_db2 / self.alpha_db2)
+            }
+            Objective::ChnlOptimal => out(f64::NAN, f64::NAN),
+        }
     }
 
     /// Next positions the planner may choose: W_f, away from the base station (log10(0)).
@@ -741,13 +753,8 @@ pub fn plan_horizon(
     let first_controls = candidate_controls(&cfg);
     let mut later_controls = vec![[0.0, 0.0]];
     later_controls.extend((0..cfg.n_headings).map(|j| polar(cfg.u_max_m, heading(j, cfg.n_headings))));
-    let gamma = if let Objective::Tot { gamma } = objective { gamma } else { 0.0 };
-    let (wants_tgt, wants_chnl) = match objective {
-        Objective::Tgt => (true, false),
-        Objective::Tot { .. } => (true, true),
-        Objective::Chnl => (false, true),
-        Objective::Unaware | Objective::ChnlOptimal => (false, false),
-    };
+    let needs_belief = objective != Objective::Unaware;
+    let wants_chnl = matches!(objective, Objective::Chnl | Objective::Tot { .. });
 
     // Beliefs of the belief points met so far, keyed by the point's bits.
     let mut cache: Vec<PointBelief> = Vec::new();
@@ -774,7 +781,7 @@ pub fn plan_horizon(
             )));
         }
         let belief_pts: Vec<Point> = children.iter().map(|&(_, _, p)| ev.belief_point(p)).collect();
-        if wants_tgt || wants_chnl {
+        if needs_belief {
             let mut new_pts = Vec::new();
             for bp in &belief_pts {
                 if let std::collections::hash_map::Entry::Vacant(e) = index.entry(key(*bp)) {
@@ -787,24 +794,22 @@ pub fn plan_horizon(
         let mut scored: Vec<PathNode> = Vec::with_capacity(children.len());
         for (&(b, c, p), bp) in children.iter().zip(&belief_pts) {
             let parent = &beam[b];
-            let info = ctx.sensing.info_trace(p, *target);
-            let mut v = 0.0;
             let mut path = parent.path.clone();
-            if wants_tgt || wants_chnl {
+            let (mean, var, chnl_var) = if needs_belief {
                 let i = index[&key(*bp)];
                 let pb = &cache[i];
-                if wants_tgt {
-                    v += probability_above(pb.mean_db, pb.var_db2, ctx.threshold_db) * info / ev.tr_max;
-                }
-                if wants_chnl {
+                let chnl_var = if wants_chnl {
                     let refs: Vec<&PointBelief> = parent.path.iter().map(|&j| &cache[j]).collect();
-                    let var = ctx.predictor.variance_after_path(pb, &refs);
-                    v += if objective == Objective::Chnl { 1.0 } else { gamma } * var / ev.alpha_db2;
-                }
+                    ctx.predictor.variance_after_path(pb, &refs)
+                } else {
+                    pb.var_db2
+                };
                 path.push(i);
+                (pb.mean_db, pb.var_db2, chnl_var)
             } else {
-                v += info / ev.tr_max;
-            }
+                (f64::NAN, f64::NAN, f64::NAN)
+            };
+            let v = ev.pointwise(p, *target, mean, var, chnl_var).normalized;
             if !v.is_finite() {
                 return Err(CoreError::InvalidState(format!("the objective is not finite at {p:?}: {v}")));
             }
