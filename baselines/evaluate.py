@@ -40,6 +40,7 @@ import math
 import platform
 import re
 import sys
+import textwrap
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,16 +53,23 @@ from baselines.backends import BACKENDS, Backend, LocalBackend, MissingExtraErro
 from baselines.policies import PolicySpec, committed_agent, parse_policy, parse_value, split_policy_list
 from baselines.results import write_csv, write_figure, write_json
 from baselines.runner import (
-    EVAL_SEED0,
     Chunk,
     EpisodeRecord,
+    chunk_size_for,
     default_preset,
     run_chunk,
-    seeds_from,
     validate_env,
     validate_scenario,
 )
-from baselines.stats import BOOTSTRAP_SEED, N_RESAMPLES, mean_ci, paired_difference
+from baselines.seeds import DEV, SPLITS, TEST, check_seeds, get_split, seeds_from
+from baselines.stats import (
+    BOOTSTRAP_SEED,
+    N_RESAMPLES,
+    improvement_probability,
+    iqm_ci,
+    mean_ci,
+    paired_difference,
+)
 
 __all__ = [
     "DEFAULT_ENVS",
@@ -71,11 +79,14 @@ __all__ = [
     "Evaluation",
     "ScenarioSpec",
     "evaluate",
+    "evaluation_seeds",
     "format_table",
+    "headline_metric",
     "main",
     "make_chunks",
     "run_chunks",
     "summarize",
+    "write_record",
     "write_results",
 ]
 
@@ -97,11 +108,19 @@ PARTIAL = "episodes.partial.csv"
 PARTIAL_EVERY_S = 2.0
 
 
-#: The paired differences against the reference: (metric, column of the difference, column of the win fraction).
+#: The paired differences against the reference: (metric, column of the difference, column of the win fraction,
+#: lower is better). Each difference also has ``<column>_rel_halfwidth``: its CI's half-width over the reference's
+#: mean (the protocol's precision target: at most 0.05 against the best baseline).
 PAIRED = (
-    ("mean_trace_p", "diff_trace_p", "win_fraction"),
-    ("final_anmse", "diff_final_anmse", "win_fraction_final_anmse"),
+    ("mean_trace_p", "diff_trace_p", "win_fraction", True),
+    ("final_anmse", "diff_final_anmse", "win_fraction_final_anmse", True),
+    ("episode_return", "diff_return", "win_fraction_return", False),
 )
+
+#: rliable's robust statistics (``iqm_<name>``, ``p_better_<name>``, each with ``_ci_low``/``_ci_high``) of a
+#: group's headline metric: tr P where the env has a target, the final ANMSE where it does not (channel
+#: learning); the other metric's columns are NaN. (metric, name). Lower is better for both.
+ROBUST = (("mean_trace_p", "trace_p"), ("final_anmse", "final_anmse"))
 
 
 class ConfigError(ValueError):
@@ -232,19 +251,37 @@ def _groups(records: Sequence[EpisodeRecord]) -> dict[tuple[str, str], dict[str,
     return out
 
 
+def _paired(
+    mine: Mapping[int, EpisodeRecord], ref: Mapping[int, EpisodeRecord], common: Sequence[int], metric: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """``metric`` of the policy's and of the reference's episodes on the ``common`` seeds, aligned."""
+    return (
+        np.array([getattr(mine[s], metric) for s in common], dtype=np.float64),
+        np.array([getattr(ref[s], metric) for s in common], dtype=np.float64),
+    )
+
+
+def headline_metric(records: Iterable[EpisodeRecord]) -> str:
+    """The metric a group of records is judged by: ``mean_trace_p`` where the env has a target, else
+    ``final_anmse`` (channel learning)."""
+    return "mean_trace_p" if any(len(r.target) for r in records) else "final_anmse"
+
+
 def summarize(
     records: Sequence[EpisodeRecord],
     reference: str | None = "greedy_tot",
     n_resamples: int = N_RESAMPLES,
     seed: int = BOOTSTRAP_SEED,
 ) -> list[dict[str, Any]]:
-    """One row per (env, scenario, policy): each metric's mean and 95 % bootstrap CI, and against ``reference``
-    (a policy label) the paired difference in mean tr P (policy - reference, over common seeds) with its
-    paired bootstrap CI and the fraction of seeds on which the policy's tr P is lower, and the same for the final
-    ANMSE (``diff_final_anmse*``, ``win_fraction_final_anmse``: channel learning). Seedable, reproducible."""
+    """One row per (env, scenario, policy): each metric's mean and 95 % bootstrap CI; against ``reference`` (a
+    policy label) the paired difference of tr P, of the final ANMSE and of the return (policy - reference, over
+    common seeds) with its paired bootstrap CI, its relative half-width and the fraction of seeds on which the
+    policy is better; and rliable's interquartile mean and P(policy better than reference), each with its
+    stratified bootstrap CI, for the headline metric (:func:`headline_metric`). Seedable, reproducible."""
     rows = []
     for (env_id, scenario), by_policy in _groups(records).items():
         ref = {r.seed: r for r in by_policy.get(reference or "", [])}
+        headline = headline_metric(r for recs in by_policy.values() for r in recs)
         for policy, recs in by_policy.items():
             row: dict[str, Any] = {"env": env_id, "scenario": scenario, "policy": policy, "n_episodes": len(recs)}
             for metric in METRICS:
@@ -254,59 +291,109 @@ def summarize(
             common = sorted(set(ref) & set(mine))
             row["reference"] = reference if ref else ""
             row["n_paired"] = len(common)
-            for metric, diff_key, win_key in PAIRED:
-                diff, wins = (
-                    paired_difference(
-                        [getattr(mine[s], metric) for s in common],
-                        [getattr(ref[s], metric) for s in common],
-                        n_resamples=n_resamples,
-                        seed=seed,
+            row["headline"] = headline
+
+            for metric, diff_key, win_key, lower in PAIRED:
+                diff, wins = (None, math.nan)
+                if common:
+                    diff, wins = paired_difference(
+                        *_paired(mine, ref, common, metric), n_resamples=n_resamples, seed=seed, lower_is_better=lower
                     )
-                    if common
-                    else (None, float("nan"))
-                )
                 row[diff_key], row[f"{diff_key}_ci_low"], row[f"{diff_key}_ci_high"] = (
-                    (diff.mean, diff.low, diff.high) if diff is not None else (float("nan"),) * 3
+                    (diff.mean, diff.low, diff.high) if diff is not None else (math.nan,) * 3
+                )
+                base = abs(float(np.mean(_paired(mine, ref, common, metric)[1]))) if common else math.nan
+                row[f"{diff_key}_rel_halfwidth"] = (
+                    (diff.high - diff.low) / 2.0 / base if diff is not None and base > 0 else math.nan
                 )
                 row[win_key] = wins
+            for metric, name in ROBUST:
+                nan3 = (math.nan,) * 3
+                iqm, better = nan3, nan3
+                if metric == headline:
+                    est = iqm_ci([getattr(r, metric) for r in recs], n_resamples=n_resamples, seed=seed)
+                    iqm = (est.mean, est.low, est.high)
+                    if common:
+                        pair = _paired(mine, ref, common, metric)
+                        est = improvement_probability(*pair, n_resamples=n_resamples, seed=seed)
+                        better = (est.mean, est.low, est.high)
+                row[f"iqm_{name}"], row[f"iqm_{name}_ci_low"], row[f"iqm_{name}_ci_high"] = iqm
+                row[f"p_better_{name}"], row[f"p_better_{name}_ci_low"], row[f"p_better_{name}_ci_high"] = better
             rows.append(row)
     return rows
 
 
-def _cell(row: Mapping[str, Any], key: str) -> str:
+def _ci(row: Mapping[str, Any], key: str, scale: float, decimals: int, signed: bool = False) -> str:
     value = row[key]
     if not np.isfinite(value):
         return "-"
-    return f"{value:.4g} [{row[key + '_ci_low']:.4g}, {row[key + '_ci_high']:.4g}]"
+    fmt = f"{{:{'+' if signed else ''}.{decimals}f}}"
+    low, high = (fmt.format(row[f"{key}_ci_{end}"] * scale) for end in ("low", "high"))
+    return f"{fmt.format(value * scale)} [{low}, {high}]"
+
+
+#: Width of a policy label in the console table (longer ones are cut; summary.csv has them whole).
+POLICY_WIDTH = 18
 
 
 def format_table(summary: Sequence[Mapping[str, Any]]) -> str:
-    """The summary as a fixed-width text table (mean [95 % CI] per cell)."""
-    reference = next((r["reference"] for r in summary if r["reference"]), "")
-    header = ["env", "scenario", "policy", "n"]
-    header += [f"{title} [{unit}]" if unit else title for title, unit in METRICS.values()]
-    header += [f"dtr P vs {reference or 'reference'} [m^2]", "wins"]
-    lines = []
+    """The summary as a text table of at most 100 columns: one block per (env, scenario), the headline metric
+    (tr P, or the final ANMSE without a target) with its CI, rliable's IQM and P(better), the packet delivery
+    ratio, the return and the paired difference to the reference, then a legend. summary.csv has every column."""
+    blocks: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
     for r in summary:
-        cells = [str(r["env"]).split("/")[-1], str(r["scenario"]), str(r["policy"]), str(r["n_episodes"])]
-        cells += [_cell(r, m) for m in METRICS]
-        cells += [_cell(r, "diff_trace_p")]
-        if r["policy"] == r["reference"]:
-            cells += ["(reference)"]
-        elif not np.isfinite(r["win_fraction"]):
-            cells += ["-"]
+        blocks.setdefault((str(r["env"]), str(r["scenario"])), []).append(r)
+    out = []
+    for (env_id, scenario), rows in blocks.items():
+        headline = str(rows[0].get("headline", "mean_trace_p"))
+        reference = next((r["reference"] for r in rows if r["reference"]), "")
+        n = max(int(r["n_episodes"]) for r in rows)
+        top = max((abs(float(r[headline])) for r in rows if np.isfinite(r[headline])), default=1.0)
+        if headline == "mean_trace_p":
+            scale, title, name, diff_key = 1.0, "tr P [m^2]", "trace_p", "diff_trace_p"
         else:
-            cells += [f"{r['win_fraction']:.0%} of {r['n_paired']}"]
-        lines.append(cells)
-    widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h) for i, h in enumerate(header)]
-    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
-    out = [fmt.format(*header), "  ".join("-" * w for w in widths)]
-    out += [fmt.format(*line) for line in lines]
-    note = (
-        "mean [95 % bootstrap CI over seeds]; dtr P: paired difference of the mean tr P(t|t) (policy - reference), "
-        "wins: seeds with a lower tr P than the reference"
+            exponent = int(np.floor(np.log10(top))) if top > 0 else 0
+            scale, title, name, diff_key = 10.0**-exponent, f"ANMSE [1e{exponent}]", "final_anmse", "diff_final_anmse"
+            top *= scale
+        # Three significant digits of the largest mean of the block (0.123, 1.03, 12.3).
+        decimals = int(max(0, 2 - np.floor(np.log10(top)))) if top > 0 else 2
+        header = ["policy", title, "IQM", "PDR", "return", f"d {title.split(' [')[0]} vs ref", "P(better)"]
+        lines = []
+        for r in rows:
+            label = str(r["policy"])
+            label = label if len(label) <= POLICY_WIDTH else label[: POLICY_WIDTH - 1] + "~"
+            is_ref = r["policy"] == r["reference"]
+            p_better = r.get(f"p_better_{name}", math.nan)
+            iqm = r.get(f"iqm_{name}", math.nan) * scale
+            lines.append(
+                [
+                    label,
+                    _ci(r, headline, scale, decimals),
+                    f"{iqm:.{decimals}f}" if np.isfinite(iqm) else "-",
+                    f"{r['delivery_ratio']:.0%}" if np.isfinite(r["delivery_ratio"]) else "-",
+                    f"{r['episode_return']:.4g}" if np.isfinite(r["episode_return"]) else "-",
+                    "(reference)" if is_ref else _ci(r, diff_key, scale, decimals, signed=True),
+                    ""
+                    if is_ref or not np.isfinite(p_better)
+                    else f"{p_better:.2f} [{r[f'p_better_{name}_ci_low']:.2f}, {r[f'p_better_{name}_ci_high']:.2f}]",
+                ]
+            )
+        widths = [max(len(h), *(len(line[i]) for line in lines)) for i, h in enumerate(header)]
+        fmt = "  ".join(f"{{:<{w}}}" if i == 0 else f"{{:>{w}}}" for i, w in enumerate(widths))
+        out.append(f"{env_id.split('/')[-1]}, {scenario}: {n} seeds, paired against {reference or '-'}")
+        out += [fmt.format(*header).rstrip(), "  ".join("-" * w for w in widths)]
+        out += [fmt.format(*line).rstrip() for line in lines]
+        out.append("")
+    legend = (
+        "Columns: the headline metric (tr P: time-averaged tr P(t|t) at the base station [m^2]; without a target "
+        "the final ANMSE, in units of 10^E for [1eE]; lower is better) as mean [95 % bootstrap CI over seeds]; "
+        "IQM: its interquartile mean (rliable); PDR: packet delivery ratio; return: mean episode return of the "
+        "env's reward; d ... vs ref: paired difference policy - reference [95 % CI] (negative: better); "
+        "P(better): rliable's probability that an episode of the policy beats one of the reference [95 % CI]. "
+        "summary.csv has every metric with its CI, the information delivered, the win fractions and the CIs' "
+        "relative half-widths."
     )
-    return "\n".join([*out, note])
+    return "\n".join(out + textwrap.wrap(legend, 100))
 
 
 def _slug(text: str) -> str:
@@ -432,14 +519,33 @@ def _validate(
     return env_ids, specs_sc, specs
 
 
+def evaluation_seeds(split: str | None, seed0: int | None, episodes: int) -> tuple[str | None, list[int]]:
+    """The split's name (``None`` for an ad-hoc ``seed0``) and the seeds of an evaluation.
+
+    ``split`` takes the split's first ``episodes`` seeds; ``seed0`` takes ``seed0 ..`` and must stay inside the dev
+    split (the test split is read only through ``split="test"``, the others belong to training); neither: dev.
+    """
+    if split is not None and seed0 is not None:
+        raise ValueError(f"give split ({split!r}) or seed0 ({seed0}), not both")
+    if seed0 is None:
+        name = get_split(split or DEV.name).name
+        return name, list(SPLITS[name].seeds(int(episodes)))
+    if isinstance(seed0, bool) or not isinstance(seed0, int | np.integer):
+        raise ValueError(f"invalid seed0: an integer, got {seed0!r}")
+    seeds = list(seeds_from(int(seed0), int(episodes)))
+    check_seeds("seed0", seeds, DEV)
+    return None, seeds
+
+
 def evaluate(
     envs: Sequence[str] | str = DEFAULT_ENVS,
     scenarios: Sequence[str | ScenarioSpec | None] | str | None = None,
     policies: Sequence[str | Mapping[str, Any] | PolicySpec] | str = DEFAULT_POLICIES,
     episodes: int = DEFAULT_EPISODES,
-    seed0: int = EVAL_SEED0,
+    seed0: int | None = None,
     workers: int | None = None,
     *,
+    split: str | None = None,
     overrides: Mapping[str, Any] | None = None,
     chunk_size: int | None = None,
     out: str | Path | None = None,
@@ -458,10 +564,13 @@ def evaluate(
         envs: commaware env ids (a comma-separated string works too).
         scenarios: preset names or :class:`ScenarioSpec` s; ``None`` (or a ``None`` entry): each env's default.
         policies: policy specs (:mod:`baselines.policies`); labels must be distinct.
-        episodes: episodes per (env, scenario, policy); the seeds are ``seed0 .. seed0 + episodes - 1``.
-        seed0: first seed (held-out evaluation seeds start at 10000; training uses seeds below).
+        episodes: episodes per (env, scenario, policy): the first ``episodes`` seeds of ``split``, or
+            ``seed0 .. seed0 + episodes - 1``.
+        seed0: first seed of an ad-hoc run (inside the dev split, :mod:`baselines.seeds`); not with ``split``.
         workers: jobs at once (``None``: the backend's: this machine's cores, or a cluster's CPUs); results do not
             depend on it.
+        split: a seed split of :mod:`baselines.seeds` (``"dev"``, the default without ``seed0``, or ``"test"``:
+            final rows only).
         overrides: scenario keys applied to every scenario (a ScenarioSpec's own overrides win).
         chunk_size: episodes per task (``None``: a few tasks per worker); results do not depend on it.
         out: results folder (``episodes.partial.csv`` in it while running); ``None`` writes nothing.
@@ -484,6 +593,7 @@ def evaluate(
     """
     try:
         env_ids, specs_sc, specs = _validate(envs, scenarios, policies, overrides, episodes)
+        split, seeds = evaluation_seeds(split, seed0, episodes)
         workers = None if workers is None else _positive_int("workers", workers)
         chunk_size = None if chunk_size is None else _positive_int("chunk_size", chunk_size)
         if isinstance(backend, Backend):
@@ -496,10 +606,9 @@ def evaluate(
         raise ConfigError(str(e)) from e
     try:
         workers = backend.workers if workers is None else workers
-        seeds = list(seeds_from(seed0, episodes))
         groups = len(env_ids) * len(specs_sc) * len(specs)
         if chunk_size is None:
-            chunk_size = max(1, min(16, len(seeds), math.ceil(groups * len(seeds) / (4 * workers))))
+            chunk_size = chunk_size_for(groups, len(seeds), workers)
         chunks = make_chunks(env_ids, specs_sc, specs, seeds, chunk_size, world_seeds=seeds[:1])
         started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
         partial = None if out is None else Path(out) / PARTIAL
@@ -513,7 +622,8 @@ def evaluate(
             ],
             "policies": [{"label": s.label, "name": s.name, "options": dict(s.options)} for s in specs],
             "episodes": int(episodes),
-            "seed0": int(seed0),
+            "split": split,
+            "seed0": seeds[0],
             "backend": backend.name,
             "workers": workers,
             "chunk_size": chunk_size,
@@ -565,7 +675,8 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m baselines.evaluate",
-        description="Paired evaluation of baseline and learned policies on commaware envs (seeds from 10000).",
+        description="Paired evaluation of baseline and learned policies on commaware envs, on a named seed split "
+        "(baselines.seeds: dev for every decision, test for final rows only).",
     )
     p.add_argument("--env", action="append", help=f"env id, repeatable or a comma list (default {DEFAULT_ENVS[0]})")
     p.add_argument("--scenario", action="append", help="preset name, repeatable or a comma list (default: the env's)")
@@ -579,7 +690,22 @@ def _parser() -> argparse.ArgumentParser:
         "options as nonmyopic:horizon=8,beam_width=4; sb3:[algo:]path.zip",
     )
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per policy and scenario")
-    p.add_argument("--seed0", type=int, default=EVAL_SEED0, help="first seed (training uses seeds < 10000)")
+    p.add_argument(
+        "--split",
+        choices=[DEV.name, TEST.name],
+        default=None,
+        help=f"seed split: the first --episodes seeds of it (default {DEV}; {TEST}: final rows only, with --record)",
+    )
+    p.add_argument("--seed0", type=int, default=None, help="first seed of an ad-hoc run (inside the dev split)")
+    p.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="also write the run's result file (command, commit, agents, summary, per-episode scalars), e.g. "
+        "train/agents/<name>/test.json; an existing file is kept unless --overwrite",
+    )
+    p.add_argument("--overwrite", action="store_true", help="with --record: replace an existing result file")
     p.add_argument("--backend", choices=BACKENDS, default="local", help="local: processes here; ray: Ray tasks")
     p.add_argument(
         "--address",
@@ -617,6 +743,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     policies = (
         [spec for value in args.policies for spec in split_policy_list(value)] if args.policies else DEFAULT_POLICIES
     )
+    if args.record is not None and args.record.exists() and not args.overwrite:
+        print(
+            f"{parser.prog}: error: --record: {args.record} exists (the test split is read once per agent; "
+            "give --overwrite only for a changed agent)",
+            file=sys.stderr,
+        )
+        return 2
+    started = time.monotonic()
     try:
         result = evaluate(
             envs=_comma_list(args.env) or DEFAULT_ENVS,
@@ -624,6 +758,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             policies=policies,
             episodes=args.episodes,
             seed0=args.seed0,
+            split=args.split,
             workers=args.workers,
             overrides=_parse_set(args.set),
             chunk_size=args.chunk_size,
@@ -642,7 +777,74 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     print(result.table())
     print(f"results in {out}")
+    if args.record is not None:
+        argv = list(sys.argv[1:] if argv is None else argv)
+        write_record(args.record, result, argv, time.monotonic() - started)
+        print(f"result file {args.record}")
     return 0
+
+
+#: The per-episode scalars a result file keeps (enough to recompute every statistic of its summary).
+RECORD_SCALARS = ("mean_trace_p", "final_anmse", "episode_return", "delivery_ratio")
+
+
+def _git(*args: str) -> str:
+    import subprocess
+
+    try:
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+
+
+def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
+    """policy label -> the checkpoint it loads (path, sha256, the commit that last changed it)."""
+    import hashlib
+
+    out = {}
+    for env_id in config["envs"]:
+        for sc in config["scenarios"]:
+            for pol in config["policies"]:
+                spec = parse_policy({"name": pol["name"], **pol["options"], "label": pol["label"]})
+                if spec.name == "agent":
+                    spec = committed_agent(env_id, sc["preset"] or default_preset(env_id))
+                if spec.name != "sb3":
+                    continue
+                path = Path(str(spec.options["path"]))
+                digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
+                key = pol["label"] if pol["name"] != "agent" else f"agent ({path.parent.name})"
+                commit = _git("log", "-1", "--format=%H", "--", str(path))
+                out[key] = {"path": str(path), "sha256": digest, "commit": commit}
+    return out
+
+
+def write_record(path: str | Path, result: Evaluation, argv: Sequence[str], wall_s: float) -> Path:
+    """The result file of a run (a final row's provenance): the command that reproduces it, the commit it ran at,
+    the checkpoints it loaded, its split and seeds, the summary and every episode's scalars."""
+    import shlex
+
+    episodes: dict[str, dict[str, dict[str, list[float]]]] = {}
+    for r in result.records:
+        per = episodes.setdefault(f"{r.env_id}|{r.scenario}", {}).setdefault(r.policy, {"seed": []})
+        per["seed"].append(r.seed)
+        for key in RECORD_SCALARS:
+            per.setdefault(key, []).append(getattr(r, key))
+    record = {
+        "command": "python -m baselines.evaluate " + shlex.join(argv),
+        "commit": _git("rev-parse", "HEAD"),
+        "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
+        "agents": _agents(result.config),
+        "split": result.config["split"],
+        "episodes": result.config["episodes"],
+        "seeds": [result.records[0].seed, max(r.seed for r in result.records)] if result.records else [],
+        "reference": result.config["reference"],
+        "wall_s": round(wall_s, 1),
+        "workers": result.config["workers"],
+        "versions": result.config["versions"],
+        "summary": result.summary,
+        "per_episode": episodes,
+    }
+    return write_json(path, record)
 
 
 if __name__ == "__main__":

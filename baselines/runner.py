@@ -10,15 +10,16 @@ start, the target's path and the sensing noise (independent Rust random streams)
 policy is seeded from ``s`` too, so every policy meets the same world on the same seed and differences
 between policies are paired.
 
-**Seeds.** Held-out evaluation seeds start at ``EVAL_SEED0 = 10000`` (episode i of an evaluation uses
-``seed0 + i``); training uses seeds below 10000, so evaluation worlds are never trained on.
+**Seeds** come from the named splits of :mod:`baselines.seeds` (train, validation, dev, test); evaluation
+worlds (dev, test) are never trained on.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,12 +28,14 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.policies import Policy, PolicySpec, make_policy, parse_policy
+from baselines.seeds import DEV, seeds_from
 
 __all__ = [
     "EVAL_SEED0",
     "Chunk",
     "EpisodeRecord",
     "World",
+    "chunk_size_for",
     "default_preset",
     "make_env",
     "run_chunk",
@@ -42,8 +45,8 @@ __all__ = [
     "validate_scenario",
 ]
 
-#: First held-out evaluation seed; training uses seeds below it.
-EVAL_SEED0 = 10000
+#: First seed of the dev split (the default evaluation seeds); training and validation use seeds below it.
+EVAL_SEED0 = DEV.start
 
 
 @dataclass(frozen=True)
@@ -258,6 +261,7 @@ def run_chunk(chunk: Chunk) -> list[EpisodeRecord]:
         env.close()
 
 
-def seeds_from(seed0: int, episodes: int) -> Sequence[int]:
-    """The seeds of an evaluation of ``episodes`` episodes starting at ``seed0``."""
-    return range(int(seed0), int(seed0) + int(episodes))
+def chunk_size_for(groups: int, n_seeds: int, workers: int, most: int = 16) -> int:
+    """Episodes per chunk: about four chunks per worker over ``groups`` x ``n_seeds`` episodes, at most ``most``
+    (small chunks balance the load and show progress; results do not depend on it)."""
+    return max(1, min(most, n_seeds, math.ceil(groups * n_seeds / (4 * max(1, workers)))))

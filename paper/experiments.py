@@ -18,7 +18,6 @@ default: the local one with ``workers`` processes), with a progress bar; results
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -29,7 +28,8 @@ import numpy as np
 from baselines.backends import Backend, LocalBackend, run_jobs
 from baselines.evaluate import ScenarioSpec, make_chunks, run_chunks
 from baselines.policies import Policy, make_policy, parse_policy
-from baselines.runner import EVAL_SEED0, EpisodeRecord, make_env, run_episode
+from baselines.runner import EpisodeRecord, chunk_size_for, make_env, run_episode
+from baselines.seeds import DEV, seeds_from
 from baselines.stats import Estimate, mean_ci
 
 __all__ = [
@@ -54,9 +54,10 @@ __all__ = [
 
 LEARNING = "commaware/ChannelLearning-v0"
 TRACKING = "commaware/TargetTracking-v0"
-#: First seed of every Monte-Carlo run (the held-out evaluation seeds of ``baselines``); the single-run figures
-#: use this seed (the first world, not a selected one).
-SEED0 = EVAL_SEED0
+#: First seed of every Monte-Carlo run: the start of the dev split (``baselines.seeds``: the figures compare the
+#: paper's fixed planners, and the test split is kept for the final rows of learned agents); the single-run
+#: figures use this seed (the first world, not a selected one).
+SEED0 = DEV.start
 
 #: Fig. 2: the perturbed parameters (ChannelParams / Scenario names) and the % errors.
 FIG2_PARAMS = ("alpha", "beta", "k_db", "n_pl")
@@ -100,7 +101,7 @@ def _map(
 
 
 def _split(seeds: Sequence[int], workers: int, per_chunk: int = 8) -> list[tuple[int, ...]]:
-    size = max(1, min(per_chunk, math.ceil(len(seeds) / (4 * max(1, workers)))))
+    size = chunk_size_for(1, len(seeds), workers, most=per_chunk)
     return [tuple(seeds[i : i + size]) for i in range(0, len(seeds), size)]
 
 
@@ -185,7 +186,7 @@ def sensitivity(
     errors = tuple(float(e) for e in errors)
     if 0.0 not in errors:
         raise ValueError("errors must contain 0 (the exact parameters)")
-    seeds = list(range(int(seed0), int(seed0) + int(n)))
+    seeds = list(seeds_from(seed0, n))
     parts = _map(functools.partial(_fig2_chunk, errors=errors), seeds, workers, backend, "fig2", progress)
     sc = ca.Scenario("paper_fig2").to_dict()
     return Sensitivity(
@@ -216,9 +217,9 @@ def episodes(
     (``make_chunks`` + ``run_chunks`` on ``backend``, with its progress bar); records in chunk order."""
     backend = backend or LocalBackend(workers)
     specs = [parse_policy(p) for p in policies]
-    seeds = list(range(int(seed0), int(seed0) + int(n)))
+    seeds = list(seeds_from(seed0, n))
     groups = len(specs) * len(scenarios)
-    chunk_size = max(1, min(16, len(seeds), math.ceil(groups * len(seeds) / (4 * backend.workers))))
+    chunk_size = chunk_size_for(groups, len(seeds), backend.workers)
     chunks = make_chunks([env_id], list(scenarios), specs, seeds, chunk_size, world_seeds=world_seeds)
     return run_chunks(chunks, progress=progress, backend=backend)
 
@@ -309,7 +310,7 @@ def connectivity(
     n: int, seed0: int = SEED0, workers: int = 1, progress: bool = True, backend: Backend | None = None
 ) -> Connectivity:
     """:class:`Connectivity` over ``n`` worlds of ``paper_learning`` (the worlds of Fig. 5)."""
-    seeds = list(range(int(seed0), int(seed0) + int(n)))
+    seeds = list(seeds_from(seed0, n))
     parts = _map(_connectivity_chunk, seeds, workers, backend, "fig3", progress, per_chunk=32)
     return Connectivity(
         seeds=np.array(seeds),
@@ -376,7 +377,7 @@ def beta_estimators(
     n: int, seed0: int = SEED0, workers: int = 1, progress: bool = True, backend: Backend | None = None
 ) -> BetaEstimates:
     """:class:`BetaEstimates` over ``n`` worlds of ``paper_learning`` (100 prior measurements each)."""
-    seeds = list(range(int(seed0), int(seed0) + int(n)))
+    seeds = list(seeds_from(seed0, n))
     parts = _map(_beta_chunk, seeds, workers, backend, "beta", progress)
 
     def cat(key: str) -> np.ndarray:

@@ -15,10 +15,10 @@ Usage (from a checkout, ``make figures``)::
   running cluster, none: a local Ray instance for the run); see :mod:`baselines.backends`. Results do not depend
   on it.
 
-Each Monte-Carlo figure averages over paired seeds from 10000 (the held-out seeds of ``baselines``); the
-single-run Figs. 3, 4, 6 show seed 10000 (the first world), Figs. 7 and 9 the seed at the median of the aware
-planner's tr P in Fig. 8. 95 % intervals are
-percentile bootstrap CIs over seeds (``baselines.stats``).
+Each Monte-Carlo figure averages over paired seeds from 10000 (the first seeds of the dev split,
+``baselines.seeds``); the single-run Figs. 3, 4, 6 show seed 10000 (the first world), Figs. 7 and 9 the seed at
+the median of the aware planner's tr P in Fig. 8. 95 % intervals are percentile bootstrap CIs over seeds
+(``baselines.stats``).
 """
 
 from __future__ import annotations
@@ -836,7 +836,7 @@ and `paper_tracking`, commaware's public API and the episode runner of `baseline
 of their own). Do not edit by hand. Equation and figure numbers are the paper's. Brackets are 95 % percentile
 bootstrap CIs over seeds (channel realisations); every comparison between planners is paired (the same seeds,
 hence the same channel, prior samples, start, target path and noise). The single-run Figs. 3, 4 and 6 show seed
-10000, the first held-out seed; Figs. 7 and 9 the seed at the median of the aware planner's tr P (plus the first
+10000, the first seed of the dev split; Figs. 7 and 9 the seed at the median of the aware planner's tr P (plus the first
 seed in Fig. 7 (c)): rules, not selections."""
 
 

@@ -251,7 +251,10 @@ def test_cli_end_to_end(tmp_path):
     ]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert "greedy_tot" in done.stdout and "dtr P vs greedy_tot" in done.stdout
+    assert "paired against greedy_tot" in done.stdout and "d tr P vs ref" in done.stdout
+    assert "ANMSE [1e" in done.stdout  # the channel-learning block's headline
+    too_wide = [line for line in done.stdout.splitlines() if len(line) > 100]
+    assert not too_wide, too_wide
     names = {p.name for p in out.iterdir()}
     assert {"episodes.csv", "summary.csv", "steps.csv", "config.json"} <= names
     assert {

@@ -202,7 +202,9 @@ def test_bad_sweep_sections_name_the_key(tmp_path):
         r"sweep\.learning_rate: uniform takes \[low, high\]": {"learning_rate": {"uniform": [1.0, 0.5]}},
         r"sweep\.n_epochs: randint takes \[low, high\], two integers": {"n_epochs": {"randint": [1.5, 3]}},
         r"sweep\.batch_size: choice takes a non-empty list": {"batch_size": {"choice": []}},
-        r"sweep\.train\.eval_episodes = 20000: .*held-out": {"train.eval_episodes": {"choice": [10, 20000]}},
+        r"sweep\.train\.eval_episodes = 20000: train\.eval_seed0 .*validation .*dev split": {
+            "train.eval_episodes": {"choice": [10, 20000]}
+        },
         r"sweep\.num_samples must be a positive integer": {"num_samples": 0, "gamma": {"choice": [0.9]}},
         r"sweep names no hyperparameter": {"num_samples": 3},
     }

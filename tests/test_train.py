@@ -85,8 +85,13 @@ def test_bad_configs_name_the_problem(tmp_path):
         parse_config({TRACKING: {**good[TRACKING], "env_kwargs": {"not_a_key": 1}}})
     with pytest.raises(ConfigError, match=r"frame_stack.*not supported"):
         parse_config({TRACKING: {**good[TRACKING], "frame_stack": 4}})
-    with pytest.raises(ConfigError, match="held-out"):
+    with pytest.raises(ConfigError, match=r"train\.seed .*outside the train .*validation split"):
         parse_config({**good, "train": {"seed": 9999}})
+    # Validation on dev or test seeds is refused, naming the key and the split the seeds belong to.
+    with pytest.raises(ConfigError, match=r"train\.eval_seed0 .*seed 1000000 .*in the test split"):
+        parse_config({**good, "train": {"eval_seed0": 1_000_000, "eval_episodes": 5}})
+    with pytest.raises(ConfigError, match=r"train\.eval_seed0 .*seed 10000 .*in the dev split"):
+        parse_config({**good, "train": {"eval_seed0": 9990, "eval_episodes": 20}})
     # The CLI prints the error and exits 2.
     assert ppo_main(["--config", str(tmp_path / "missing.yaml")]) == 2
     assert ppo_main(["--config", str(write(tmp_path, bad))]) == 2

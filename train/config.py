@@ -46,6 +46,8 @@ from typing import Any
 import commaware
 import yaml
 
+from baselines.seeds import TRAIN, VALIDATION, check_seeds, seeds_from
+
 __all__ = [
     "PPO_KEYS",
     "SWEEP_SPECS",
@@ -84,15 +86,15 @@ PPO_KEYS = (
 
 #: The ``train`` section: key -> default.
 TRAIN_DEFAULTS: dict[str, Any] = {
-    "seed": 0,  # training seeds: sub-env i of the batch is seeded seed + i (must stay below 10000)
+    "seed": 0,  # training seeds: sub-env i of the batch is seeded seed + i (inside the train split, 0..8999)
     "torch_threads": 1,  # torch.set_num_threads
     "env_threads": 1,  # rayon threads of the native batch
     "planner_threads": 2,  # threads computing the residual's planner actions (the GIL is released)
     "planner_twin": False,  # residual only: reward relative to a twin env on the same seed following the planner
     "checkpoint_freq": 50_000,  # steps between checkpoints (rounded to whole rollouts)
     "eval_freq": 100_000,  # steps between paired validations (0: none)
-    "eval_seed0": 9000,  # validation seeds (training range; the final evaluation uses 10000+)
-    "eval_episodes": 10,
+    "eval_seed0": VALIDATION.start,  # first validation seed (inside the validation split, 9000..9999)
+    "eval_episodes": 100,  # validation episodes, paired against eval_baselines (the protocol's minimum: 100)
     "eval_baselines": ["greedy_tgt", "nonmyopic"],
     # validation metric (an EpisodeRecord scalar): mean_trace_p, final_anmse or episode_return; None: final_anmse
     # for ChannelLearning-v0, else mean_trace_p
@@ -190,11 +192,15 @@ def parse_config(data: Any, path: str | Path = "<config>") -> TrainConfig:
     if unknown:
         raise ConfigError(f"{p}: unknown key(s) train.{', train.'.join(unknown)}; valid: {', '.join(TRAIN_DEFAULTS)}")
     train = {**TRAIN_DEFAULTS, **train}
-    seed = train["seed"]
-    if not isinstance(seed, int) or not (0 <= seed and seed + hyper["n_envs"] <= 10000):
-        raise ConfigError(f"{p}: train.seed + n_envs must stay within 0..10000 (held-out seeds above), got {seed!r}")
-    if train["eval_seed0"] + train["eval_episodes"] > 10000:
-        raise ConfigError(f"{p}: train.eval_seed0 + eval_episodes must stay below 10000 (held-out seeds above)")
+    for key in ("seed", "eval_seed0", "eval_episodes"):
+        if isinstance(train[key], bool) or not isinstance(train[key], int) or train[key] < 0:
+            raise ConfigError(f"{p}: train.{key} must be a non-negative integer, got {train[key]!r}")
+    try:  # the seeds of training and of validation stay in their splits (baselines.seeds): never dev or test
+        check_seeds("train.seed (+ n_envs)", seeds_from(train["seed"], hyper["n_envs"]), TRAIN)
+        validation = seeds_from(train["eval_seed0"], train["eval_episodes"])
+        check_seeds("train.eval_seed0 (+ eval_episodes)", validation, VALIDATION)
+    except ValueError as e:
+        raise ConfigError(f"{p}: {e}") from e
     if train["eval_metric"] not in (None, "mean_trace_p", "final_anmse", "episode_return"):
         raise ConfigError(
             f"{p}: train.eval_metric must be mean_trace_p, final_anmse or episode_return, got {train['eval_metric']!r}"

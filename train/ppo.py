@@ -239,7 +239,7 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from baselines.runner import EVAL_SEED0
+    from baselines.seeds import TRAIN, VALIDATION
     from train.callbacks import (
         CheckpointCallback,
         EpisodeStatsCallback,
@@ -264,8 +264,8 @@ def train(
     shutil.copyfile(cfg.path, out / "config.yaml") if cfg.path.is_file() and not resume else None
     n_envs = int(cfg.hyperparams["n_envs"])
     resumes = int(progress.get("resumes", -1)) + 1 if resume else 0
-    # A resumed run draws fresh training worlds (the next block of training seeds).
-    seed = (int(cfg.train["seed"]) + n_envs * resumes) % (EVAL_SEED0 - n_envs)
+    # A resumed run draws fresh training worlds (the next block of training seeds, inside the train split).
+    seed = (int(cfg.train["seed"]) + n_envs * resumes) % (TRAIN.stop - n_envs)
     init = None if resume else init_path(cfg)
     stats = ckpt / "vecnormalize.pkl" if resume else (init.with_name("vecnormalize.pkl") if init else None)
     venv, timed, residual_wrapper, residual = build_env(cfg, seed, stats)
@@ -288,7 +288,7 @@ def train(
             cfg.env_id,
             cfg.scenario,
             cfg.overrides,
-            list(range(seed0, seed0 + int(cfg.train["eval_episodes"]))),
+            list(VALIDATION.seeds(int(cfg.train["eval_episodes"]), offset=seed0 - VALIDATION.start)),
             list(cfg.train["eval_baselines"]),
             int(cfg.train["eval_freq"]),
             out,

@@ -1,10 +1,10 @@
 """``python -m train.sweep --config train/configs/<name>.yaml --seeds 5 [--search random|grid|none] ...``.
 
 Training sweeps on Ray Tune: one ``train.ppo`` trial per (search point, training seed), each ending with the
-paired evaluation of its agent against ``greedy_tot`` on the held-out seeds 10000.. (``baselines.evaluate``),
-then a summary per search point over the training seeds. The search space is the config's ``sweep`` section
-(see :mod:`train.config`); seed i of ``--seeds N`` trains with ``train.seed + 1000 i`` (training seed blocks far
-apart, below the validation seeds 9000..).
+paired evaluation of its agent against ``greedy_tot`` on the first seeds of the dev split (``baselines.seeds``;
+``baselines.evaluate``), then a summary per search point over the training seeds. The search space is the
+config's ``sweep`` section (see :mod:`train.config`); seed i of ``--seeds N`` trains with ``train.seed + 1000 i``
+(training seed blocks far apart, inside the train split, below the validation seeds 9000..).
 
 ``--search``: ``random`` (the default when the config has a ``sweep`` section) draws ``--samples`` points
 (default ``sweep.num_samples``) from every spec; ``grid`` runs every combination of the ``choice`` specs (ranges
@@ -35,6 +35,7 @@ from typing import Any
 
 import yaml
 
+from baselines.seeds import DEV, VALIDATION
 from train.config import ConfigError, TrainConfig, load_config, parse_config, with_overrides
 
 __all__ = [
@@ -54,7 +55,7 @@ SEARCHES = ("random", "grid", "none")
 #: Training seed i of a sweep is ``train.seed + SEED_STRIDE * i``.
 SEED_STRIDE = 1000
 #: First validation seed (train.callbacks): training seed blocks stay below it.
-VALIDATION_SEED0 = 9000
+VALIDATION_SEED0 = VALIDATION.start
 REFERENCE = "greedy_tot"
 SEED_KEY = "train.seed"
 
@@ -145,7 +146,7 @@ def _trial(params: dict[str, Any], settings: Mapping[str, Any]) -> None:
 def _evaluate(cfg: TrainConfig, run: Path, settings: Mapping[str, Any]) -> dict[str, Any]:
     """The paired evaluation of ``run/model.zip`` against greedy_tot on the held-out seeds (``run/eval/``)."""
     from baselines.evaluate import ScenarioSpec, evaluate
-    from baselines.runner import EVAL_SEED0, default_preset
+    from baselines.runner import default_preset
 
     agent = {"name": "sb3", "path": str(run / "model.zip"), "label": "agent"}
     result = evaluate(
@@ -154,7 +155,7 @@ def _evaluate(cfg: TrainConfig, run: Path, settings: Mapping[str, Any]) -> dict[
         [ScenarioSpec(cfg.scenario or default_preset(cfg.env_id), cfg.overrides)],
         [agent, REFERENCE],
         episodes=int(settings["eval_episodes"]),
-        seed0=EVAL_SEED0,
+        split=DEV.name,  # choosing among trials is a decision: dev seeds, never test
         workers=_eval_workers(settings),
         out=run / "eval",
         reference=REFERENCE,
@@ -375,7 +376,7 @@ def _point(params: Mapping[str, Any]) -> str:
 
 def summarize(trials: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """One row per search point (in first-seen order): the evaluated training seeds, and the mean and 95 %
-    bootstrap CI over them of the agent's held-out tr P and of its paired difference to greedy_tot."""
+    bootstrap CI over them of the agent's dev tr P and of its paired difference to greedy_tot."""
     from baselines.stats import mean_ci
 
     groups: dict[str, list[Mapping[str, Any]]] = {}
@@ -403,7 +404,7 @@ def format_markdown(rows: Sequence[Mapping[str, Any]], settings: Mapping[str, An
     """The summary as a Markdown table."""
     lines = [
         f"Sweep of `{settings['config_path']}`: {settings['search']} search, {settings['timesteps']} steps per trial, "
-        f"held-out evaluation on {settings['eval_episodes']} episodes (seeds 10000..). Mean [95 % bootstrap CI] over "
+        f"evaluation on the first {settings['eval_episodes']} seeds of the {DEV} split. Mean [95 % bootstrap CI] over "
         "the training seeds of the per-trial means; the paired difference is agent - greedy_tot (negative: better).",
         "",
         f"| search point | seeds | agent tr P [m^2] | {REFERENCE} tr P [m^2] | paired difference [m^2] |",
@@ -476,11 +477,11 @@ def _plot(trials: Sequence[Mapping[str, Any]], summary: Sequence[Mapping[str, An
             label=REFERENCE if i == 0 else None,
         )
     axes[1].axhline(0.0, color="C3", linestyle="--", linewidth=1)
-    axes[0].set_ylabel("held-out tr P [m^2]")
+    axes[0].set_ylabel("dev tr P [m^2]")
     axes[1].set_ylabel(f"agent - {REFERENCE} [m^2]")
     axes[1].set_xticks(range(len(summary)), [r["point"] for r in summary], rotation=20, ha="right", fontsize=8)
     axes[0].legend(fontsize=8)
-    axes[0].set_title("Sweep: held-out tr P per training seed and search point")
+    axes[0].set_title("Sweep: dev tr P per training seed and search point")
     return fig
 
 

@@ -36,5 +36,5 @@ train:
   checkpoint_freq: 10240
   eval_freq: 30720
   eval_seed0: 9000
-  eval_episodes: 10
+  eval_episodes: 100
   eval_baselines: [chnl_optimal, nonmyopic]

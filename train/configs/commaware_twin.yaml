@@ -39,6 +39,6 @@ train:
   checkpoint_freq: 32768
   eval_freq: 65536
   eval_seed0: 9000
-  eval_episodes: 20
+  eval_episodes: 100
   eval_baselines: [greedy_tot, greedy_tgt]
   eval_metric: episode_return

@@ -29,5 +29,5 @@ train:
   checkpoint_freq: 20480
   eval_freq: 40960
   eval_seed0: 9000
-  eval_episodes: 20
+  eval_episodes: 100
   eval_baselines: [greedy_tgt, nonmyopic]

@@ -35,5 +35,5 @@ train:
   checkpoint_freq: 30720
   eval_freq: 37888
   eval_seed0: 9000
-  eval_episodes: 20
+  eval_episodes: 100
   eval_baselines: [greedy_tgt, nonmyopic]

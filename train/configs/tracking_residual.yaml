@@ -33,7 +33,7 @@ train:
   checkpoint_freq: 51200
   eval_freq: 102400
   eval_seed0: 9000
-  eval_episodes: 20
+  eval_episodes: 100
   eval_baselines: [greedy_tgt, nonmyopic]
 # python -m train.sweep --config train/configs/tracking_residual.yaml --seeds 5 --search grid (train/README.md)
 sweep:

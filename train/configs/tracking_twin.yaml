@@ -35,7 +35,7 @@ train:
   checkpoint_freq: 30720
   eval_freq: 61440
   eval_seed0: 9000
-  eval_episodes: 20
+  eval_episodes: 100
   eval_baselines: [greedy_tgt, nonmyopic]
 # python -m train.sweep --config train/configs/tracking_twin.yaml --seeds 5 (random search, train/README.md)
 sweep:
