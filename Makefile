@@ -9,7 +9,7 @@ PYTHON ?= python3
 export PYO3_PYTHON := $(abspath $(PY))
 export CARGO_TERM_COLOR := never
 
-.PHONY: setup setup-train build demo demo-channel lint test test-rust test-python bench figures clean
+.PHONY: setup setup-train build demo demo-channel final-rows lint test test-rust test-python bench figures clean
 
 # The dependency lists live once, in pyproject.toml; this prints those of the given extras.
 DEPS = $(PY) -c 'import sys, tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
@@ -38,6 +38,30 @@ EVAL_ARGS ?= --env commaware/TargetTracking-v0 --scenario paper_tracking,trackin
 	--policies greedy_tot,greedy_tgt,unaware,random,nonmyopic,agent --episodes 100 --out runs/main
 demo: setup-train
 	$(PY) -m baselines.evaluate $(EVAL_ARGS)
+
+# The final rows: every committed agent and its baselines, once, on the test split (baselines.seeds), each run's
+# result file written beside its agent (train/agents/<name>/test.json; an existing one is kept: --record refuses).
+# Paired against the best baseline. Episodes: >= 500 (paper_tracking: 1000, its tr P is heavy-tailed), or fewer
+# where the paired CI's half-width is already <= 5 % of the reference's mean (ChannelLearning: 200).
+FINAL = $(PY) -m baselines.evaluate --split test --no-plots
+TT_POLICIES = greedy_tot,greedy_tgt,unaware,random,nonmyopic
+final-rows: setup-train
+	$(FINAL) --env commaware/TargetTracking-v0 --scenario paper_tracking --policies $(TT_POLICIES),agent \
+		--reference nonmyopic --episodes 1000 --out runs/test/TargetTracking-v0_paper_tracking \
+		--record train/agents/TargetTracking-v0_paper_tracking/test.json
+	$(FINAL) --env commaware/TargetTracking-v0 --scenario tracking_wall --policies $(TT_POLICIES),agent \
+		--reference nonmyopic --episodes 500 --out runs/test/TargetTracking-v0_tracking_wall \
+		--record train/agents/TargetTracking-v0_tracking_wall/test.json
+	$(FINAL) --env commaware/TargetTracking-v0 --scenario tracking_orbit \
+		--policies $(TT_POLICIES),nonmyopic:horizon=6,beam_width=8,agent \
+		--reference nonmyopic --episodes 500 --out runs/test/TargetTracking-v0_tracking_orbit \
+		--record train/agents/TargetTracking-v0_tracking_orbit/test.json
+	$(FINAL) --env commaware/CommAware-v0 --policies $(TT_POLICIES),agent \
+		--reference greedy_tot --episodes 500 --out runs/test/CommAware-v0_paper_tracking \
+		--record train/agents/CommAware-v0_paper_tracking/test.json
+	$(FINAL) --env commaware/ChannelLearning-v0 --policies nonmyopic,chnl_optimal,greedy_chnl,random,lawnmower,agent \
+		--reference nonmyopic --episodes 200 --out runs/test/ChannelLearning-v0_paper_learning \
+		--record train/agents/ChannelLearning-v0_paper_learning/test.json
 
 # The channel-prediction demo (fit, predict, demo.png).
 demo-channel: setup
