@@ -1,7 +1,7 @@
 # One entry point for developers, README, pre-commit and CI.
 #   make demo   set up (venv + train extra + build) and run the main job: the paired evaluation of the planners
 #               and the committed learned agents
-#   make test   set up (incl. the train and ray extras) and run every lint and test
+#   make test   set up (incl. the train, ray and docs extras), run every lint and test, build the docs
 SHELL := /bin/bash
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -9,7 +9,7 @@ PYTHON ?= python3
 export PYO3_PYTHON := $(abspath $(PY))
 export CARGO_TERM_COLOR := never
 
-.PHONY: setup setup-train build demo demo-channel lint test test-rust test-python bench figures clean
+.PHONY: setup setup-train build demo demo-channel lint test test-rust test-python docs bench figures clean
 
 # The dependency lists live once, in pyproject.toml; this prints those of the given extras.
 DEPS = $(PY) -c 'import sys, tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
@@ -23,6 +23,10 @@ $(VENV)/.base: pyproject.toml
 
 $(VENV)/.train: $(VENV)/.base
 	$(PY) -m pip install -q $$($(DEPS) train ray)
+	touch $@
+
+$(VENV)/.docs: $(VENV)/.base
+	$(PY) -m pip install -q $$($(DEPS) docs)
 	touch $@
 
 setup: $(VENV)/.base build
@@ -60,7 +64,12 @@ test-rust:
 test-python: setup-train
 	COMMAWARE_NO_SKIP=1 $(PY) -m pytest -q -rs
 
-test: setup-train lint test-rust test-python
+# The documentation site (mkdocs.yml, docs/) into site/; --strict: a broken link, reference or docstring fails.
+# mkdocstrings reads `commaware` (the built extension included), `baselines` and `train`.
+docs: $(VENV)/.docs build
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
+
+test: setup-train lint test-rust test-python docs
 
 bench: setup
 	$(PY) -m benchmarks.run  # the criterion benches included (bench_criterion.py)
@@ -69,4 +78,4 @@ figures: setup
 	$(PY) -m paper.figures
 
 clean:
-	rm -rf target $(VENV)
+	rm -rf target site $(VENV)

@@ -469,7 +469,8 @@ def evaluate(
         progress: show a tqdm bar over episodes.
         plots: write the PNGs (with ``out``).
         save_steps: write ``steps.csv`` (with ``out``).
-        n_resamples, bootstrap_seed: the bootstrap's resamples and generator seed.
+        n_resamples: the bootstrap's resamples.
+        bootstrap_seed: the bootstrap's generator seed.
         backend: ``"local"`` or ``"ray"`` (:mod:`baselines.backends`; built here and closed at the end), or a
             :class:`~baselines.backends.Backend` (used as it is, left open); results do not depend on it.
         address: with ``backend="ray"``: ``"auto"`` or ``HOST:PORT`` of a running cluster; ``None`` starts a local

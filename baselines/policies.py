@@ -502,8 +502,9 @@ class SB3Policy(Policy):
             installed); None: the ``algo`` of ``agent.json`` beside the checkpoint, else ``ppo``. A recurrent
             model's state goes through ``predict`` (``state``, ``episode_start``), as SB3's does.
         device: torch device of the loaded model.
-        model, vecnormalize, residual: a live model (e.g. during training) instead of ``path`` and the files
-            beside it.
+        model: a live model (e.g. during training) instead of ``path``.
+        vecnormalize: the live model's VecNormalize, instead of the file beside ``path``.
+        residual: the live model's residual planner, instead of ``agent.json`` beside ``path``.
     """
 
     def __init__(

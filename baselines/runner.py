@@ -174,7 +174,8 @@ def run_episode(
         env: a single (wrapped) commaware env; the policy must be bound to it.
         policy: the policy; ``policy.reset(seed)`` is called first.
         seed: the episode seed (it fixes the world: see the module docs).
-        env_id, scenario: identifiers copied into the record.
+        env_id: identifier copied into the record.
+        scenario: identifier copied into the record.
         keep_world: keep the :class:`World` in the record.
     """
     obs, _ = env.reset(seed=int(seed))

@@ -1,5 +1,5 @@
 """``python -m train.bench``: the learner's cost per sample (PPO update: forward + backward + Adam step, and
-rollout inference) for the policies of the configs, on one or two torch threads. For THROUGHPUT.md.
+rollout inference) for the policies of the configs, on one or two torch threads. For docs/performance.md.
 
 Synthetic observations of the TargetTracking-v0 space (the cost does not depend on the values); median of
 ``--repeats`` timings after a warm-up.

@@ -3,7 +3,7 @@
 SB3's NatureCNN needs images of at least 36 x 36 (its 8x8/4 first layer); the maps are (5, 32, 32) float32
 (already scaled by the env). ``MapCNN``: ``len(channels)`` 3x3 convolutions of stride 2 (32 -> 16 -> 8 -> 4),
 one linear layer to ``features_dim``, then every other (vector) entry of the Dict observation, flattened and
-concatenated. Kept small on purpose: the learner dominates the wall time on 2 cores (see THROUGHPUT.md).
+concatenated. Kept small on purpose: the learner dominates the wall time on 2 cores (docs/performance.md).
 """
 
 from __future__ import annotations

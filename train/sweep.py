@@ -177,7 +177,7 @@ def _evaluate(cfg: TrainConfig, run: Path, settings: Mapping[str, Any]) -> dict[
 
 
 #: Held-out episodes per policy from which a trial's evaluation uses its CPUs as worker processes (a spawned
-#: worker first pays its imports, ~5 s on the 2-core machine of THROUGHPUT.md).
+#: worker first pays its imports, ~5 s on the 2-core machine of docs/performance.md).
 EVAL_POOL_EPISODES = 20
 
 
