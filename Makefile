@@ -64,10 +64,11 @@ test-rust:
 test-python: setup-train
 	COMMAWARE_NO_SKIP=1 $(PY) -m pytest -q -rs
 
-# The documentation site (mkdocs.yml, docs/) into site/; --strict: a broken link, reference or docstring fails.
+# The documentation site (mkdocs.yml, docs/) into site/. --strict: a broken link, anchor, cross-reference or
+# docstring fails the build (without --quiet, which hides the warnings and so lets --strict pass).
 # mkdocstrings reads `commaware` (the built extension included), `baselines` and `train`.
 docs: $(VENV)/.docs build
-	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
 test: setup-train lint test-rust test-python docs
 

@@ -7,6 +7,7 @@ strict: true
 
 theme:
   name: material
+  font: false
   features:
     - navigation.sections
     - navigation.top

@@ -22,7 +22,7 @@ Outputs (one results folder, ``runs/eval-<timestamp>`` unless ``--out``; every f
 | ``summary.csv`` | the table, with CI bounds as columns |
 | ``steps.csv`` | (``--save-steps``) one row per step of every episode: the traces and positions |
 | ``config.json`` | the run's configuration and package versions |
-| ``trace_p_<env>_<scenario>.png`` | tr P(t|t) against time per policy, mean and 95 % band (envs with a target) |
+| ``trace_p_<env>_<scenario>.png`` | tr P(t\\|t) against time per policy, mean and 95 % band (envs with a target) |
 | ``anmse_<env>_<scenario>.png`` | ANMSE against time per policy, mean and 95 % band |
 | ``trajectories_<env>_<scenario>.png`` | every policy's path on the first seed over the true SNR map |
 

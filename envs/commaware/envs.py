@@ -248,10 +248,10 @@ class TargetTrackingEnv(_CommAwareEnv):
     |-----|-------|-------|--------|
     | maps | (5, H, W) | predicted SNR, std, connection probability, free space, measured | as ChannelLearningEnv |
     | robot | (2,) | position, 2 (q - lo) / (hi - lo) - 1 | [-1, 1] |
-    | target[0:2] | (2,) | x^(t+1|t), normalised like the robot | [-3, 3] |
+    | target[0:2] | (2,) | x^(t+1\\|t), normalised like the robot | [-3, 3] |
     | target[2:4] | (2,) | sqrt(P_xx), sqrt(P_yy) divided by the half extent of W | [0, 3] |
     | target[4] | () | correlation P_xy / sqrt(P_xx P_yy) | [-1, 1] |
-    | target[5:7] | (2,) | x^(t+1|t) - q relative to the robot, divided by the half extent of W | [-4, 4] |
+    | target[5:7] | (2,) | x^(t+1\\|t) - q relative to the robot, divided by the half extent of W | [-4, 4] |
     | time | (1,) | t / max_episode_steps | [0, 1] |
 
     ## Rewards
