@@ -3,7 +3,7 @@
 Threads do not survive ``fork``: a thread pool started in the parent is dead in the child,
 and a child that waits on it hangs. Single envs, the predictor and the planners therefore
 compute on the calling thread (no rayon global pool), and ``BatchSim`` starts its own pool in
-each process on first use (README, design notes). Each scenario runs in a fresh interpreter
+each process on first use (docs/design.md, vector env and threads). Each scenario runs in a fresh interpreter
 under a hard timeout, so a regression fails instead of hanging the test run.
 """
 

@@ -574,7 +574,7 @@ impl Belief {
     }
 
     /// Recomputes every row from `model`, O(k^2 M), block by block (each block's k rows stay
-    /// in cache; on the calling thread, no pool: README, design notes). The same
+    /// in cache; on the calling thread, no pool: docs/design.md). The same
     /// [`Belief::append_row`] as k calls of [`Belief::push_row`].
     fn rebuild(&mut self, model: &Model) {
         let k = model.k();
@@ -1069,8 +1069,8 @@ impl ChannelPredictor {
     }
 
     /// [`averaged_variance_after`](Self::averaged_variance_after) for many candidates, in
-    /// order, on the calling thread (no thread pool: safe in a forked child; README, design
-    /// notes).
+    /// order, on the calling thread (no thread pool: safe in a forked child;
+    /// docs/design.md).
     pub fn averaged_variance_after_many(&self, cs: &[Point], weights: Option<&[bool]>) -> Result<Vec<f64>> {
         self.check_weights(weights)?;
         cs.iter().map(|c| self.avg_after(*c, weights)).collect()

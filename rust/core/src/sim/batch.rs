@@ -11,7 +11,7 @@
 //! whoever finishes first helps with the rest (claims are atomic, one per sub-env). `n = 1`
 //! runs on the calling thread with no pool. The pool is started on the first parallel call
 //! in each process: a batch inherited across `fork` (whose pool threads do not exist in the
-//! child) starts a new one and never touches the old (README, design notes).
+//! child) starts a new one and never touches the old (docs/design.md).
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
