@@ -1,8 +1,10 @@
-"""Griffe extension: the Sphinx roles of the docstrings (``:class:`X```, ``:mod:`X``` ...) as links.
+"""Griffe extension: the reStructuredText habits of the docstrings, as Markdown.
 
-The docstrings are written for ``help()`` and for the site alike; a role becomes an optional cross-reference of
-mkdocs-autorefs: a link where the object is documented on the site, plain code where it is not. A name without a
-package (``:class:`World```) is looked up beside the object whose docstring holds it.
+The docstrings are written for ``help()`` and for the site alike. A Sphinx role (``:class:`X```, ``:mod:`X```,
+...) becomes an optional cross-reference of mkdocs-autorefs: a link where the object is documented on the site,
+plain code where it is not; a name without a package (``:class:`World```) is looked up beside the object whose
+docstring holds it. A paragraph ending in ``::`` (a literal block follows) ends in ``:``; the indented block after
+it is already a Markdown code block.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import Any
 from griffe import Extension, Object
 
 ROLE = re.compile(r":(?:class|mod|func|meth|attr|data|exc|obj):`(~?)([\w.]+)`")
+LITERAL = re.compile(r"(?<=\S)::$", flags=re.MULTILINE)
 PACKAGES = ("commaware", "baselines", "train")
 
 
@@ -29,7 +32,7 @@ class SphinxRoles(Extension):
     """Rewrites the roles of every docstring when Griffe loads an object."""
 
     def on_instance(self, *, obj: Object, **kwargs: Any) -> None:
-        if obj.docstring is None or ":" not in obj.docstring.value:
+        if obj.docstring is None or ":" not in obj.docstring.value:  # neither a role nor a literal block
             return
 
         def link(match: re.Match[str]) -> str:
@@ -37,4 +40,4 @@ class SphinxRoles(Extension):
             title = name.rsplit(".", 1)[-1] if short else name
             return f'<autoref identifier="{_target(obj, name)}" optional><code>{title}</code></autoref>'
 
-        obj.docstring.value = ROLE.sub(link, obj.docstring.value)
+        obj.docstring.value = LITERAL.sub(":", ROLE.sub(link, obj.docstring.value))
