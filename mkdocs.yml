@@ -51,7 +51,7 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
   - pymdownx.snippets:
-      base_path: ["."]
+      base_path: [!relative $config_dir]
       check_paths: true
 
 plugins:
@@ -72,6 +72,10 @@ plugins:
             show_signature_annotations: true
             filters: ["!^_"]
             heading_level: 2
+            # commaware._core is compiled: Griffe imports it for the docstrings the extension carries (the Rust
+            # doc comments) and takes the signatures from its stub envs/commaware/_core.pyi. Without inspection
+            # only the stub is read, and most of the reference has no text.
+            allow_inspection: true
 
 nav:
   - Home: index.md
