@@ -22,7 +22,7 @@ Outputs (one results folder, ``runs/eval-<timestamp>`` unless ``--out``; every f
 | ``summary.csv`` | the table, with CI bounds as columns |
 | ``steps.csv`` | (``--save-steps``) one row per step of every episode: the traces and positions |
 | ``config.json`` | the run's configuration and package versions |
-| ``trace_p_<env>_<scenario>.png`` | tr P(t|t) against time per policy, mean and 95 % band (envs with a target) |
+| ``trace_p_<env>_<scenario>.png`` | tr P(t\\|t) against time per policy, mean and 95 % band (envs with a target) |
 | ``anmse_<env>_<scenario>.png`` | ANMSE against time per policy, mean and 95 % band |
 | ``trajectories_<env>_<scenario>.png`` | every policy's path on the first seed over the true SNR map |
 
@@ -578,7 +578,8 @@ def evaluate(
         progress: show a tqdm bar over episodes.
         plots: write the PNGs (with ``out``).
         save_steps: write ``steps.csv`` (with ``out``).
-        n_resamples, bootstrap_seed: the bootstrap's resamples and generator seed.
+        n_resamples: the bootstrap's resamples.
+        bootstrap_seed: the bootstrap's generator seed.
         backend: ``"local"`` or ``"ray"`` (:mod:`baselines.backends`; built here and closed at the end), or a
             :class:`~baselines.backends.Backend` (used as it is, left open); results do not depend on it.
         address: with ``backend="ray"``: ``"auto"`` or ``HOST:PORT`` of a running cluster; ``None`` starts a local
