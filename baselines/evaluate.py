@@ -43,7 +43,7 @@ import sys
 import textwrap
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -55,8 +55,10 @@ from baselines.results import write_csv, write_figure, write_json
 from baselines.runner import (
     Chunk,
     EpisodeRecord,
+    ScenarioSpec,
     chunk_size_for,
     default_preset,
+    plan_chunks,
     run_chunk,
     validate_env,
     validate_scenario,
@@ -127,18 +129,6 @@ class ConfigError(ValueError):
     """A bad evaluation configuration (unknown env id, preset, scenario key, policy or option)."""
 
 
-@dataclass(frozen=True)
-class ScenarioSpec:
-    """A scenario of an evaluation: a preset (``None``: the env's default) plus overrides, with its label."""
-
-    preset: str | None = None
-    overrides: Mapping[str, Any] = field(default_factory=dict)
-    label: str | None = None
-
-    def label_for(self, env_id: str) -> str:
-        return self.label or self.preset or default_preset(env_id)
-
-
 @dataclass
 class Evaluation:
     """The result of :func:`evaluate`: every episode record (sorted), the summary rows, the config, the folder."""
@@ -160,39 +150,8 @@ def _as_scenario(s: str | ScenarioSpec | None, overrides: Mapping[str, Any]) -> 
     raise ValueError(f"invalid scenario {s!r}: a preset name or a ScenarioSpec")
 
 
-def make_chunks(
-    envs: Sequence[str],
-    scenarios: Sequence[ScenarioSpec],
-    policies: Sequence[PolicySpec],
-    seeds: Sequence[int],
-    chunk_size: int,
-    world_seeds: Iterable[int] = (),
-) -> list[Chunk]:
-    """The chunks of an evaluation: every (env, scenario, policy) group's seeds cut into ``chunk_size`` pieces."""
-    if chunk_size < 1:
-        raise ValueError(f"invalid chunk_size: a positive integer, got {chunk_size}")
-    keep = frozenset(int(s) for s in world_seeds)
-    seeds = [int(s) for s in seeds]
-    chunks = []
-    for env_id in envs:
-        for sc in scenarios:
-            for spec in policies:
-                if spec.name == "agent":
-                    spec = committed_agent(env_id, sc.preset or default_preset(env_id))
-                for i in range(0, len(seeds), chunk_size):
-                    part = tuple(seeds[i : i + chunk_size])
-                    chunks.append(
-                        Chunk(
-                            env_id=env_id,
-                            policy=spec,
-                            seeds=part,
-                            scenario=sc.preset,
-                            overrides=dict(sc.overrides),
-                            scenario_label=sc.label_for(env_id),
-                            world_seeds=keep & frozenset(part),
-                        )
-                    )
-    return chunks
+#: The chunk plan (the runner's): kept under this name for callers of ``baselines.evaluate``.
+make_chunks = plan_chunks
 
 
 def run_chunks(
@@ -228,9 +187,8 @@ def _ordered(chunks: Sequence[Chunk], records: Iterable[EpisodeRecord]) -> list[
     """``records`` (of some of the chunks) in the order of the chunks, then seeds."""
     order = {}
     for c in chunks:
-        label = parse_policy(c.policy).label
         for s in c.seeds:
-            order.setdefault((c.env_id, c.scenario_label, label, s), len(order))
+            order.setdefault((c.env_id, c.label, c.spec.label, s), len(order))
     return sorted(records, key=lambda r: order[(r.env_id, r.scenario, r.policy, r.seed)])
 
 

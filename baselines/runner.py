@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import math
 import sys
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,17 +27,20 @@ import commaware
 import gymnasium as gym
 import numpy as np
 
-from baselines.policies import Policy, PolicySpec, make_policy, parse_policy
+from baselines.policies import Policy, PolicySpec, committed_agent, make_policy, parse_policy
 from baselines.seeds import DEV, seeds_from
 
 __all__ = [
     "EVAL_SEED0",
     "Chunk",
     "EpisodeRecord",
+    "ScenarioSpec",
     "World",
+    "build_scenario",
     "chunk_size_for",
     "default_preset",
     "make_env",
+    "plan_chunks",
     "run_chunk",
     "run_episode",
     "seeds_from",
@@ -98,17 +101,36 @@ class EpisodeRecord:
 
 
 @dataclass(frozen=True)
+class ScenarioSpec:
+    """A scenario of an evaluation: a preset (``None``: the env's default) plus overrides, with its label."""
+
+    preset: str | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    label: str | None = None
+
+    def label_for(self, env_id: str) -> str:
+        return self.label or self.preset or default_preset(env_id)
+
+
+@dataclass(frozen=True)
 class Chunk:
     """A unit of work: one policy on one env and scenario, one episode per seed.
 
+    The run's inputs are built once, here, in the process that plans the run: ``policy`` is parsed into a
+    :class:`~baselines.policies.PolicySpec` and ``built`` is the validated ``commaware.Scenario`` of the env's
+    task (preset + overrides), handed straight to the env (``make_env``) in the worker.
+
     Args:
         env_id: a registered commaware id (``commaware.ENV_IDS``).
-        policy: a policy spec (see :mod:`baselines.policies`).
+        policy: a policy spec (see :mod:`baselines.policies`); parsed on construction.
         seeds: one episode per seed.
         scenario: a preset name; ``None`` takes the env's default preset.
         overrides: scenario keys (``max_episode_steps`` also sets the time limit).
         scenario_label: names the scenario in records (default: the preset name).
         world_seeds: seeds whose records keep their :class:`World`.
+
+    Raises:
+        ValueError: an unknown env id, preset, key or value, or a bad policy spec (the message names it).
     """
 
     env_id: str
@@ -118,6 +140,23 @@ class Chunk:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     scenario_label: str | None = None
     world_seeds: frozenset[int] = frozenset()
+    built: commaware.Scenario | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "policy", parse_policy(self.policy))
+        if self.built is None:
+            object.__setattr__(self, "built", build_scenario(self.env_id, self.scenario, self.overrides))
+
+    @property
+    def spec(self) -> PolicySpec:
+        """The parsed policy."""
+        assert isinstance(self.policy, PolicySpec)
+        return self.policy
+
+    @property
+    def label(self) -> str:
+        """The scenario's label in the records."""
+        return self.scenario_label or self.scenario or default_preset(self.env_id)
 
 
 def validate_env(env_id: str) -> None:
@@ -140,13 +179,34 @@ def validate_scenario(preset: str | None, overrides: Mapping[str, Any] | None = 
     commaware.Scenario(preset or presets[0], **dict(overrides or {}))
 
 
-def make_env(env_id: str, scenario: str | None = None, overrides: Mapping[str, Any] | None = None) -> gym.Env:
-    """``gymnasium.make(env_id)`` on preset ``scenario`` with ``overrides``; the time limit is the scenario's
-    ``max_episode_steps`` (so an override of it sets both the limit and the env's own key)."""
+def build_scenario(env_id: str, preset: str | None = None, overrides: Mapping[str, Any] | None = None):
+    """The validated ``commaware.Scenario`` of ``env_id`` on ``preset`` (``None``: the env's default) with
+    ``overrides``, built for the env's task so the env takes it as it is.
+
+    Raises:
+        ValueError: an unknown env id, preset (with the valid ones), key or value (the message names it).
+    """
+    from commaware.envs import build_scenario as env_scenario
+
     validate_env(env_id)
-    preset = scenario or default_preset(env_id)
+    preset = preset or default_preset(env_id)
     validate_scenario(preset, overrides)
-    built = commaware.Scenario(preset, **dict(overrides or {}))
+    env_class = getattr(commaware.envs, f"{commaware.ENV_IDS[env_id][0]}Env")
+    return env_scenario(env_class._task, preset, None, dict(overrides or {}))
+
+
+def make_env(
+    env_id: str, scenario: str | commaware.Scenario | None = None, overrides: Mapping[str, Any] | None = None
+) -> gym.Env:
+    """``gymnasium.make(env_id)`` on ``scenario`` (a ``commaware.Scenario``, handed to the env as it is, or a
+    preset name with ``overrides``); the time limit is the scenario's ``max_episode_steps`` (so an override of it
+    sets both the limit and the env's own key)."""
+    if isinstance(scenario, commaware.Scenario):
+        if overrides:
+            raise ValueError("invalid overrides: give them with a preset name, not with a built Scenario")
+        built = scenario
+    else:
+        built = build_scenario(env_id, scenario, overrides)
     return gym.make(env_id, max_episode_steps=built.to_dict()["max_episode_steps"], scenario=built)
 
 
@@ -184,10 +244,9 @@ def run_episode(
     obs, _ = env.reset(seed=int(seed))
     policy.reset(int(seed))
     sim = env.unwrapped
-    start = sim.render_state()
-    has_target = bool(start["has_target"])
-    world = _world(start) if keep_world else None
-    targets = [np.array(start["target"], dtype=np.float64)] if has_target else []
+    has_target = sim.has_target
+    world = _world(sim.render_state()) if keep_world else None
+    targets = [sim.true_target()] if has_target else []
     steps: dict[str, list[Any]] = {key: [] for key in EpisodeRecord.TRACES}
     state = None
     episode_start = np.ones(1, dtype=bool)
@@ -200,10 +259,10 @@ def run_episode(
                 steps[key].append(info[key])
         steps["reward"].append(float(reward))
         if has_target:
-            targets.append(np.array(sim.render_state()["target"], dtype=np.float64))
+            targets.append(sim.true_target())
         if terminated or truncated:
             break
-    positions = np.array(sim.render_state()["trajectory"], dtype=np.float64).reshape(-1, 2)
+    positions = sim.trajectory()
     traces = {key: np.asarray(values, dtype=np.float64) for key, values in steps.items()}
     traces["received"] = np.asarray(steps["received"], dtype=bool)
     return EpisodeRecord(
@@ -246,20 +305,57 @@ def _one_torch_thread() -> Iterator[None]:
 
 def run_chunk(chunk: Chunk) -> list[EpisodeRecord]:
     """Runs every seed of ``chunk`` (one fresh env, one policy) and returns one record per seed, in order."""
-    spec = parse_policy(chunk.policy)
-    env = make_env(chunk.env_id, chunk.scenario, chunk.overrides)
+    env = make_env(chunk.env_id, chunk.built)
     try:
-        policy = make_policy(spec, env)
-        label = chunk.scenario_label or chunk.scenario or default_preset(chunk.env_id)
+        policy = make_policy(chunk.spec, env)
         with _one_torch_thread():
             return [
                 run_episode(
-                    env, policy, seed, env_id=chunk.env_id, scenario=label, keep_world=seed in chunk.world_seeds
+                    env, policy, seed, env_id=chunk.env_id, scenario=chunk.label, keep_world=seed in chunk.world_seeds
                 )
                 for seed in chunk.seeds
             ]
     finally:
         env.close()
+
+
+def plan_chunks(
+    envs: Sequence[str],
+    scenarios: Sequence[ScenarioSpec],
+    policies: Sequence[PolicySpec],
+    seeds: Sequence[int],
+    chunk_size: int,
+    world_seeds: Iterable[int] = (),
+) -> list[Chunk]:
+    """The chunk plan of a run: every (env, scenario, policy) group's seeds cut into ``chunk_size`` pieces, each
+    chunk carrying its group's scenario (built once per group) and parsed policy (``agent``: the committed agent
+    of the scenario's preset)."""
+    if chunk_size < 1:
+        raise ValueError(f"invalid chunk_size: a positive integer, got {chunk_size}")
+    keep = frozenset(int(s) for s in world_seeds)
+    seeds = [int(s) for s in seeds]
+    chunks = []
+    for env_id in envs:
+        for sc in scenarios:
+            built = build_scenario(env_id, sc.preset, sc.overrides)
+            for spec in policies:
+                if spec.name == "agent":
+                    spec = committed_agent(env_id, sc.preset or default_preset(env_id))
+                for i in range(0, len(seeds), chunk_size):
+                    part = tuple(seeds[i : i + chunk_size])
+                    chunks.append(
+                        Chunk(
+                            env_id=env_id,
+                            policy=spec,
+                            seeds=part,
+                            scenario=sc.preset,
+                            overrides=dict(sc.overrides),
+                            scenario_label=sc.label_for(env_id),
+                            world_seeds=keep & frozenset(part),
+                            built=built,
+                        )
+                    )
+    return chunks
 
 
 def chunk_size_for(groups: int, n_seeds: int, workers: int, most: int = 16) -> int:

@@ -7,7 +7,7 @@ runner of ``baselines`` (ARCHITECTURE.md sec. 9: the figures are a user of the l
   realised squared error of Eq. 7, which is what we average (commaware's ``ChannelPredictor`` with the perturbed
   parameter given, and the true field from the preset's simulator). Eq. 8 is not re-implemented.
 - :func:`episodes` (Figs. 4, 5, 7-9, beyond the paper): policies x scenarios x seeds through
-  ``baselines.evaluate.make_chunks`` / ``run_chunks``; paired seeds.
+  ``baselines.runner.plan_chunks`` and ``baselines.evaluate.run_chunks``; paired seeds.
 - :func:`snapshot_run` (Figs. 4, 6): one episode with the belief (``render_state``) kept at given times.
 - :func:`connectivity` (Fig. 3) and :func:`beta_estimators` (beyond the paper): statistics of the preset's worlds.
 
@@ -26,9 +26,9 @@ import commaware as ca
 import numpy as np
 
 from baselines.backends import Backend, LocalBackend, run_jobs
-from baselines.evaluate import ScenarioSpec, make_chunks, run_chunks
+from baselines.evaluate import run_chunks
 from baselines.policies import Policy, make_policy, parse_policy
-from baselines.runner import EpisodeRecord, chunk_size_for, make_env, run_episode
+from baselines.runner import EpisodeRecord, ScenarioSpec, chunk_size_for, make_env, plan_chunks, run_episode
 from baselines.seeds import DEV, seeds_from
 from baselines.stats import Estimate, mean_ci
 
@@ -214,13 +214,13 @@ def episodes(
     backend: Backend | None = None,
 ) -> list[EpisodeRecord]:
     """``n`` paired episodes (seeds ``seed0 ..``) of every policy on every scenario through ``baselines``' runner
-    (``make_chunks`` + ``run_chunks`` on ``backend``, with its progress bar); records in chunk order."""
+    (``plan_chunks`` + ``run_chunks`` on ``backend``, with its progress bar); records in chunk order."""
     backend = backend or LocalBackend(workers)
     specs = [parse_policy(p) for p in policies]
     seeds = list(seeds_from(seed0, n))
     groups = len(specs) * len(scenarios)
     chunk_size = chunk_size_for(groups, len(seeds), backend.workers)
-    chunks = make_chunks([env_id], list(scenarios), specs, seeds, chunk_size, world_seeds=world_seeds)
+    chunks = plan_chunks([env_id], list(scenarios), specs, seeds, chunk_size, world_seeds=world_seeds)
     return run_chunks(chunks, progress=progress, backend=backend)
 
 

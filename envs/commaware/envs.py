@@ -39,7 +39,11 @@ def build_scenario(task: str, default: str, scenario: str | _core.Scenario | Non
         raise ValueError("invalid task: fixed by the environment id, not a keyword")
     if isinstance(scenario, _core.Scenario):
         fields = scenario.to_dict()
+        if fields["task"] == task and not overrides:
+            return scenario  # validated when it was built: the env takes it as it is
         fields.pop("task")
+        # Another task or more keys: every field of the given scenario (so the base preset is irrelevant), then the
+        # overrides.
         return _core.Scenario("paper_learning", task=task, **{**fields, **overrides})
     if scenario is not None and not isinstance(scenario, str):
         raise ValueError(f"invalid scenario: must be a preset name or a commaware.Scenario, got {type(scenario)}")
@@ -103,6 +107,20 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
         ``mean_db``/``std_db``/``p_connect`` (H, W), ``trajectory`` (t + 1, 2), ``measurements`` (k, 2),
         ``target``, ``target_estimate`` (2,), ``target_cov`` (2, 2), workspace bounds, obstacles, base station."""
         return self._sim.render_state()
+
+    @property
+    def has_target(self) -> bool:
+        """Whether the env's task has a target (tracking, comm-aware)."""
+        return self._task != "channel_learning"
+
+    def true_target(self) -> np.ndarray:
+        """The true target position x(t) [m], shape (2,): the truth, for analysis and episode records (a policy
+        sees only the observation); cheaper than ``render_state()``, which also builds the belief maps."""
+        return self._sim.target()
+
+    def trajectory(self) -> np.ndarray:
+        """The robot's positions q(0..t) [m], shape (t + 1, 2)."""
+        return self._sim.trajectory()
 
     def close(self) -> None:
         """Closes the render window, if any."""

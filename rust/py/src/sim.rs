@@ -4,7 +4,7 @@ use commaware_core::planning::HorizonConfig;
 use commaware_core::sim::{
     Action, ActionType, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Task, Value,
 };
-use numpy::{PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
@@ -456,6 +456,18 @@ impl PySim {
     /// Everything the renderer draws, as a dict of arrays (the truth included).
     fn render_state<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
         render_dict(slf.py(), &shared(slf)?.inner)
+    }
+
+    /// The true target position x(t) [m], shape (2,) (the truth: for records, never for a policy).
+    fn target<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let p = core(shared(slf)?.inner.target())?;
+        Ok(convert::to_py1(slf.py(), p.to_vec()))
+    }
+
+    /// The robot's positions q(0..t) [m], shape (t + 1, 2).
+    fn trajectory<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let this = shared(slf)?;
+        Ok(convert::points_to_py(slf.py(), core(this.inner.trajectory())?))
     }
 }
 

@@ -352,6 +352,18 @@ impl Sim {
         self.ep.as_ref().map(|e| &e.predictor)
     }
 
+    /// The true target position x(t) [m] (what an episode record keeps per step; `render_state`
+    /// also builds the belief maps). Without a target (channel learning) the target stays at its
+    /// start.
+    pub fn target(&self) -> Result<Point> {
+        Ok(self.episode()?.target)
+    }
+
+    /// The robot's positions q(0..t) [m].
+    pub fn trajectory(&self) -> Result<&[Point]> {
+        Ok(&self.episode()?.trajectory)
+    }
+
     fn episode(&self) -> Result<&Episode> {
         self.ep.as_ref().ok_or_else(|| CoreError::InvalidState("call reset before step".into()))
     }
