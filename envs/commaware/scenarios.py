@@ -1,4 +1,4 @@
-"""The paper's scenario presets, read from the Rust core (the numbers live once, in ``sim/scenario.rs``).
+"""The paper's scenario presets, read from the Rust core (the numbers live once, in ``sim/presets.rs``).
 
 Presets:
 
@@ -10,7 +10,7 @@ Presets:
   eta = 0.05, eps = 0.01, rho = 5, r_s = 5 m.
 
 The values the paper leaves open (u_max, the target's A and Theta, start positions) and why they were
-chosen are documented in the Rust module ``commaware_core::sim::scenario``. Every key can be overridden
+chosen are documented in the Rust file ``rust/core/src/sim/presets.rs``. Every key can be overridden
 by keyword, e.g. ``gymnasium.make("commaware/TargetTracking-v0", alpha=3.0, u_max=2.0)``.
 """
 

@@ -34,7 +34,10 @@
 //! Target (initial state and zeta), Sensing (v).
 
 mod batch;
+mod presets;
 pub mod scenario;
+mod validation;
+mod value;
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
