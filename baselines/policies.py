@@ -14,7 +14,8 @@ and works on a single env (one observation, one action) and on the native vector
 | ``unaware`` | communication-unaware planner (sensing quality alone) |
 | ``random`` | uniform over the action space, seeded from the episode seed |
 | ``lawnmower`` | a boustrophedon sweep of the workspace whose path length matches the episode's (deterministic) |
-| ``nonmyopic`` | receding-horizon beam search; ``horizon`` (6), ``beam_width`` (8), ``objective``, ``gamma`` |
+| ``nonmyopic`` | receding-horizon beam search; ``horizon``, ``beam_width`` (default: ``NONMYOPIC_DEFAULTS``), |
+|  | ``objective``, ``gamma`` |
 | ``sb3:[algo:]path.zip`` | an SB3 checkpoint (algo: ``agent.json``'s, else ``ppo``), ``vecnormalize.pkl`` if present |
 |  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`) |
 | ``agent`` | the committed agent of the env and preset, ``train/agents/<Env>-v0_<preset>/model.zip`` (an ``sb3:`` |
@@ -37,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import commaware
 import numpy as np
 
 from baselines.residual import PLANNER_KEY, Residual, read_agent_algo, read_agent_file
@@ -73,8 +75,11 @@ _GREEDY = {
 #: Default objective of the non-myopic planner, by the env's task.
 _TASK_OBJECTIVE = {"target_tracking": "tgt", "comm_aware": "tot", "channel_learning": "chnl"}
 
-#: Default options of ``nonmyopic``.
-NONMYOPIC_DEFAULTS: Mapping[str, int] = {"horizon": 12, "beam_width": 16}
+#: Default options of ``nonmyopic``: H and B of the Rust core (``commaware.NONMYOPIC_HORIZON``, ``_BEAM_WIDTH``).
+NONMYOPIC_DEFAULTS: Mapping[str, int] = {
+    "horizon": commaware.NONMYOPIC_HORIZON,
+    "beam_width": commaware.NONMYOPIC_BEAM_WIDTH,
+}
 
 #: Every policy name ``make_policy`` knows.
 POLICY_NAMES = (*_GREEDY, "random", "lawnmower", "nonmyopic", "sb3", "agent")

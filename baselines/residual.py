@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import commaware
 import numpy as np
 
 __all__ = ["AGENT_FILE", "PLANNER_KEY", "Residual", "read_agent_algo", "read_agent_file"]
@@ -34,8 +35,8 @@ class Residual:
 
     objective: str = "tgt"
     gamma: float | None = None
-    horizon: int = 12
-    beam_width: int = 16
+    horizon: int = commaware.NONMYOPIC_HORIZON
+    beam_width: int = commaware.NONMYOPIC_BEAM_WIDTH
     scale: float = 0.5
 
     @classmethod

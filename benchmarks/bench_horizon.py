@@ -7,8 +7,9 @@ planner (horizon 1) evaluates 65 candidates plus up to 64 refinement probes; the
 ``n_candidates + B (H - 1) (n_headings + 1)`` step values.
 
 The second table is the batch of a training run: the planner's action of each of 16 sub-envs of a native vector
-env (H = 12, B = 16), as one ``planner_actions`` call on the batch's threads against ``planner_action(i)`` called
-per sub-env from Python (in a loop, or on a 2-thread pool as the residual wrappers of ``train/`` do).
+env (the ``nonmyopic`` defaults of H and B), as one ``planner_actions`` call on the batch's threads against
+``planner_action(i)`` called per sub-env from Python (in a loop, or on a 2-thread pool as the residual wrappers of
+``train/`` do).
 
 Usage: ``python -m benchmarks.bench_horizon [--quick]`` (prints the section).
 """
@@ -18,13 +19,15 @@ from __future__ import annotations
 import sys
 import time
 
+import commaware
 import numpy as np
 
-CONFIGS = [(1, 1), (6, 8), (12, 16), (20, 32)]
+#: The nonmyopic planner's defaults (H, B), from the Rust core.
+DEFAULT = (commaware.NONMYOPIC_HORIZON, commaware.NONMYOPIC_BEAM_WIDTH)
+CONFIGS = [(1, 1), (6, 8), DEFAULT, (20, 32)]
 
 
 def decision_times(scenario: str, horizon: int, beam: int, episodes: int) -> np.ndarray:
-    import commaware  # noqa: F401
     import gymnasium as gym
 
     env = gym.make("commaware/TargetTracking-v0", scenario=scenario)
@@ -40,10 +43,9 @@ def decision_times(scenario: str, horizon: int, beam: int, episodes: int) -> np.
 
 
 def batch_times(threads: int, mode: str, steps: int, n: int = 16) -> float:
-    """ms per batch of ``n`` planner actions (H = 12, B = 16) along ``steps`` random steps of ``n`` sub-envs."""
+    """ms per batch of ``n`` planner actions (H, B = ``DEFAULT``) along ``steps`` random steps of ``n`` sub-envs."""
     from concurrent.futures import ThreadPoolExecutor
 
-    import commaware  # noqa: F401
     import gymnasium as gym
 
     venv = gym.make_vec(
@@ -55,13 +57,13 @@ def batch_times(threads: int, mode: str, steps: int, n: int = 16) -> float:
     pool = ThreadPoolExecutor(threads) if mode == "pool" else None
 
     def one(i: int) -> np.ndarray:
-        return np.asarray(batch.planner_action(i, "tgt", None, 12, 16))
+        return np.asarray(batch.planner_action(i, "tgt", None, *DEFAULT))
 
     total = 0.0
     for _ in range(steps):
         t0 = time.perf_counter()
         if mode == "batched":
-            batch.planner_actions("tgt", None, 12, 16)
+            batch.planner_actions("tgt", None, *DEFAULT)
         elif pool is not None:
             list(pool.map(one, range(n)))
         else:
@@ -80,7 +82,8 @@ def run(quick: bool) -> str:
         "## Receding-horizon planner (`bench_horizon`)\n",
         f'`planner_action("tgt", horizon=H, beam_width=B)` in `TargetTracking-v0`, {episodes} planner-driven '
         "200-step episodes per row (k = 100 -> ~300 measurements), ms per decision including the Python call. "
-        "H = 1 is the greedy planner (with its refinement). Default of the `nonmyopic` baseline: H = 12, B = 16.\n",
+        f"H = 1 is the greedy planner (with its refinement). Default of the `nonmyopic` baseline: H = {DEFAULT[0]}, "
+        f"B = {DEFAULT[1]}.\n",
         "| scenario | H | B | median [ms] | p90 [ms] | vs greedy (median) |",
         "|---|---:|---:|---:|---:|---:|",
     ]
@@ -93,8 +96,8 @@ def run(quick: bool) -> str:
             lines.append(f"| {scenario} | {h} | {b} | {med:.2f} | {np.percentile(t, 90):.2f} | {med / base:.1f}x |")
     steps = 10 if quick else 60
     lines += [
-        f"\nA batch of 16 sub-envs (paper_tracking, H = 12, B = 16), ms per batch of 16 actions over {steps} random "
-        "steps (k from 100 up), every variant in this run:\n",
+        f"\nA batch of 16 sub-envs (paper_tracking, H = {DEFAULT[0]}, B = {DEFAULT[1]}), ms per batch of 16 actions "
+        f"over {steps} random steps (k from 100 up), every variant in this run:\n",
         "| call | threads | ms per batch | vs Python loop |",
         "|---|---:|---:|---:|",
     ]

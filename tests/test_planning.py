@@ -369,3 +369,46 @@ def test_deterministic(rng):
     a = ca.plan_step(ws, pred, (10.0, 10.0), "tot", 2.0, target=(14.0, 12.0), gamma=0.5)
     b = ca.plan_step(ws, pred, (10.0, 10.0), "tot", 2.0, target=(14.0, 12.0), gamma=0.5)
     assert a[0].tobytes() == b[0].tobytes() and a[1] == b[1]
+
+
+def test_planner_defaults_are_the_rust_cores_everywhere():
+    # H and B are defined once (planning::HorizonConfig); the envs, baselines and train read them.
+    import inspect
+
+    from commaware.envs import TargetTrackingEnv
+    from commaware.vector import TargetTrackingVectorEnv
+
+    from baselines.policies import NONMYOPIC_DEFAULTS, make_policy
+    from baselines.residual import Residual
+    from train.bc import DEFAULT_EXPERT
+
+    h, b = ca.NONMYOPIC_HORIZON, ca.NONMYOPIC_BEAM_WIDTH
+    assert (h, b, ca.GREEDY_HORIZON) == (12, 16, 1)
+    assert dict(NONMYOPIC_DEFAULTS) == {"horizon": h, "beam_width": b}
+    assert (Residual().horizon, Residual().beam_width) == (h, b)
+    assert f"horizon={h},beam_width={b}" in DEFAULT_EXPERT
+    for method in (TargetTrackingEnv.planner_action, TargetTrackingVectorEnv.planner_actions):
+        params = inspect.signature(method).parameters
+        assert (params["horizon"].default, params["beam_width"].default) == (ca.GREEDY_HORIZON, b)
+    env = TargetTrackingEnv()
+    env.reset(seed=3)
+    sim = env.unwrapped._sim
+    # None in the binding is the greedy planner; the nonmyopic policy passes H and B.
+    np.testing.assert_array_equal(sim.planner_action("tgt"), sim.planner_action("tgt", None, 1, b))
+    policy = make_policy("nonmyopic", env)
+    np.testing.assert_array_equal(policy.predict(None)[0], sim.planner_action("tgt", None, h, b))
+    with pytest.raises(ValueError, match="horizon"):
+        sim.planner_action("tgt", None, 0)
+    with pytest.raises(ValueError, match="beam_width"):
+        sim.planner_action("tgt", None, 3, -1)
+
+
+def test_default_presets_are_the_rust_cores():
+    assert {t: ca.Scenario.default_preset(t) for t in ("channel_learning", "target_tracking", "comm_aware")} == {
+        "channel_learning": "paper_learning",
+        "target_tracking": "paper_tracking",
+        "comm_aware": "paper_tracking",
+    }
+    assert [preset for _, preset in ca.ENV_IDS.values()] == ["paper_learning", "paper_tracking", "paper_tracking"]
+    with pytest.raises(ValueError, match="task"):
+        ca.Scenario.default_preset("tracking")

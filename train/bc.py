@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import commaware
 import numpy as np
 
 from train.config import ConfigError, TrainConfig, load_config
@@ -37,7 +38,9 @@ from train.config import ConfigError, TrainConfig, load_config
 __all__ = ["Demonstrations", "collect", "fit", "main", "run"]
 
 #: The expert of the issue: the non-myopic planner on the target objective.
-DEFAULT_EXPERT = "nonmyopic:objective=tgt,horizon=12,beam_width=16"
+DEFAULT_EXPERT = (
+    f"nonmyopic:objective=tgt,horizon={commaware.NONMYOPIC_HORIZON},beam_width={commaware.NONMYOPIC_BEAM_WIDTH}"
+)
 
 
 class Demonstrations:

@@ -24,11 +24,14 @@ from commaware._core import *  # noqa: F403  (the extension's __all__ is the pub
 __version__ = _core.__version__
 __all__ = list(_core.__all__)
 
-#: id -> (class name in commaware.envs and commaware.vector, default preset).
+#: id -> (class name in commaware.envs and commaware.vector, default preset: the Rust core's of the task).
 ENV_IDS = {
-    "commaware/ChannelLearning-v0": ("ChannelLearning", "paper_learning"),
-    "commaware/TargetTracking-v0": ("TargetTracking", "paper_tracking"),
-    "commaware/CommAware-v0": ("CommAware", "paper_tracking"),
+    env_id: (name, _core.Scenario.default_preset(task))
+    for env_id, name, task in (
+        ("commaware/ChannelLearning-v0", "ChannelLearning", "channel_learning"),
+        ("commaware/TargetTracking-v0", "TargetTracking", "target_tracking"),
+        ("commaware/CommAware-v0", "CommAware", "comm_aware"),
+    )
 }
 
 

@@ -1,6 +1,6 @@
 """Type stubs of the extension module commaware._core (checked by mypy.stubtest)."""
 
-from typing import Any, final
+from typing import Any, Final, Literal, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -303,6 +303,15 @@ def planner_candidates(
 ) -> NDArray[np.float64]: ...
 
 # ---- sim ----
+# The planners' defaults, defined once in the Rust core (`planning::HorizonConfig`); the Literal
+# types make stubtest check the values.
+#: H of the receding-horizon (``nonmyopic``) planner.
+NONMYOPIC_HORIZON: Final[Literal[12]]
+#: B, the paths its beam search keeps per step (also ``planner_action``'s default ``beam_width``).
+NONMYOPIC_BEAM_WIDTH: Final[Literal[16]]
+#: ``planner_action``'s default ``horizon``: 1, the greedy planner.
+GREEDY_HORIZON: Final[Literal[1]]
+
 @final
 class Scenario:
     """A validated scenario: a preset plus keyword overrides (every key of ``Scenario.keys()``)."""
@@ -310,6 +319,9 @@ class Scenario:
     def __new__(cls, preset: str = ..., **overrides: Any) -> Scenario: ...
     @staticmethod
     def presets() -> list[str]: ...
+    @staticmethod
+    def default_preset(task: str) -> str:
+        """The preset an environment of ``task`` uses when none is named."""
     @staticmethod
     def keys() -> list[str]: ...
     def to_dict(self) -> dict[str, Any]: ...
@@ -331,8 +343,9 @@ class Sim:
     def step(self, action: ArrayLike) -> tuple[dict[str, NDArray[np.float32]], float, bool, bool, dict[str, Any]]: ...
     def observation_bounds(self) -> dict[str, tuple[NDArray[np.float32], NDArray[np.float32]]]: ...
     def planner_action(
-        self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16
-    ) -> NDArray[np.float32] | int: ...
+        self, objective: str, gamma: float | None = None, horizon: int | None = None, beam_width: int | None = None
+    ) -> NDArray[np.float32] | int:
+        """``horizon`` None: ``GREEDY_HORIZON``; ``beam_width`` None: ``NONMYOPIC_BEAM_WIDTH``."""
     def render_state(self) -> dict[str, Any]: ...
 
 @final
@@ -358,14 +371,19 @@ class BatchSim:
     ]: ...
     def observation_bounds(self) -> dict[str, tuple[NDArray[np.float32], NDArray[np.float32]]]: ...
     def planner_action(
-        self, index: int, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16
+        self,
+        index: int,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int | None = None,
+        beam_width: int | None = None,
     ) -> NDArray[np.float32] | int: ...
     def planner_actions(
         self,
         objective: str,
         gamma: float | None = None,
-        horizon: int = 1,
-        beam_width: int = 16,
+        horizon: int | None = None,
+        beam_width: int | None = None,
         indices: ArrayLike | None = None,
     ) -> NDArray[np.float32] | NDArray[np.int64]: ...
     def render_state(self, index: int) -> dict[str, Any]: ...

@@ -33,17 +33,19 @@ def action_space(scenario: _core.Scenario) -> spaces.Space[Any]:
     return spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
 
 
-def build_scenario(task: str, default: str, scenario: str | _core.Scenario | None, overrides: dict[str, Any]):
-    """The validated scenario of an environment of ``task``: a preset name (or a ``Scenario``) plus overrides."""
+def build_scenario(task: str, scenario: str | _core.Scenario | None, overrides: dict[str, Any]):
+    """The validated scenario of an environment of ``task``: a preset name (``None``: the task's default preset,
+    ``Scenario.default_preset(task)``) or a ``Scenario``, plus overrides."""
     if "task" in overrides:
         raise ValueError("invalid task: fixed by the environment id, not a keyword")
     if isinstance(scenario, _core.Scenario):
         fields = scenario.to_dict()
         fields.pop("task")
-        return _core.Scenario("paper_learning", task=task, **{**fields, **overrides})
+        return _core.Scenario(task=task, **{**fields, **overrides})
     if scenario is not None and not isinstance(scenario, str):
         raise ValueError(f"invalid scenario: must be a preset name or a commaware.Scenario, got {type(scenario)}")
-    return _core.Scenario(default if scenario is None else scenario, task=task, **overrides)
+    preset = _core.Scenario.default_preset(task) if scenario is None else scenario
+    return _core.Scenario(preset, task=task, **overrides)
 
 
 def _rebuild(cls: type[_CommAwareEnv], config: dict[str, Any]) -> _CommAwareEnv:
@@ -55,13 +57,12 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": RENDER_FPS}
     _task: ClassVar[str]
-    _default_scenario: ClassVar[str]
 
     def __init__(self, render_mode: str | None = None, scenario: str | _core.Scenario | None = None, **overrides: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"invalid render_mode: {render_mode!r}, expected one of {self.metadata['render_modes']}")
         self._config: dict[str, Any] = {"render_mode": render_mode, "scenario": scenario, **overrides}
-        self.scenario = build_scenario(self._task, self._default_scenario, scenario, overrides)
+        self.scenario = build_scenario(self._task, scenario, overrides)
         self._sim = _core.Sim(self.scenario)
         self.observation_space = observation_space(self._sim)
         self.action_space = action_space(self.scenario)
@@ -110,7 +111,13 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
             self._renderer.close()
             self._renderer = None
 
-    def planner_action(self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16) -> Any:
+    def planner_action(
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int = _core.GREEDY_HORIZON,
+        beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
+    ) -> Any:
         """The planner's action for the current state, from the robot's belief only (read at truth-cell centres).
 
         Args:
@@ -219,7 +226,6 @@ class ChannelLearningEnv(_CommAwareEnv):
     """
 
     _task = "channel_learning"
-    _default_scenario = "paper_learning"
 
 
 class TargetTrackingEnv(_CommAwareEnv):
@@ -293,7 +299,6 @@ class TargetTrackingEnv(_CommAwareEnv):
     """
 
     _task = "target_tracking"
-    _default_scenario = "paper_tracking"
 
 
 class CommAwareEnv(_CommAwareEnv):
@@ -346,4 +351,3 @@ class CommAwareEnv(_CommAwareEnv):
     """
 
     _task = "comm_aware"
-    _default_scenario = "paper_tracking"

@@ -48,7 +48,6 @@ class _NativeVectorEnv(VectorEnv):
         "autoreset_mode": AutoresetMode.SAME_STEP,
     }
     _task: ClassVar[str]
-    _default_scenario: ClassVar[str]
 
     def __init__(
         self,
@@ -75,7 +74,7 @@ class _NativeVectorEnv(VectorEnv):
             "num_threads": num_threads,
             **overrides,
         }
-        self.scenario = build_scenario(self._task, self._default_scenario, scenario, overrides)
+        self.scenario = build_scenario(self._task, scenario, overrides)
         self._batch = _core.BatchSim(self.scenario, num_envs, num_threads)
         self.num_envs = num_envs
         self.render_mode = render_mode
@@ -155,7 +154,11 @@ class _NativeVectorEnv(VectorEnv):
         return tuple(r.draw(self._batch.render_state(i)) for i, r in enumerate(self._renderers))
 
     def planner_actions(
-        self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int = _core.GREEDY_HORIZON,
+        beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
     ) -> np.ndarray:
         """The planner's action of every sub-env (see ``planner_action`` of the single env): one Rust call on
         the batch's threads, float32 (num_envs, 2) or int64 (num_envs,) for a discrete action space."""
@@ -174,18 +177,15 @@ class ChannelLearningVectorEnv(_NativeVectorEnv):
     """Native batch of :class:`commaware.envs.ChannelLearningEnv`."""
 
     _task = "channel_learning"
-    _default_scenario = "paper_learning"
 
 
 class TargetTrackingVectorEnv(_NativeVectorEnv):
     """Native batch of :class:`commaware.envs.TargetTrackingEnv`."""
 
     _task = "target_tracking"
-    _default_scenario = "paper_tracking"
 
 
 class CommAwareVectorEnv(_NativeVectorEnv):
     """Native batch of :class:`commaware.envs.CommAwareEnv`."""
 
     _task = "comm_aware"
-    _default_scenario = "paper_tracking"

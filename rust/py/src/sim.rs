@@ -2,7 +2,8 @@
 
 use commaware_core::planning::HorizonConfig;
 use commaware_core::sim::{
-    Action, ActionType, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Task, Value,
+    Action, ActionType, BASE_PRESET, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Task,
+    Value,
 };
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -113,6 +114,12 @@ impl PyScenario {
         PRESETS.to_vec()
     }
 
+    /// The preset an environment of `task` uses when none is named.
+    #[staticmethod]
+    fn default_preset(task: &str) -> PyResult<&'static str> {
+        Ok(core(Task::from_name(task))?.default_preset())
+    }
+
     /// Every override key.
     #[staticmethod]
     fn keys() -> Vec<&'static str> {
@@ -136,7 +143,7 @@ impl PyScenario {
     }
 
     fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((&'static str,), Bound<'py, PyDict>)> {
-        Ok((("paper_learning",), self.to_dict(py)?))
+        Ok(((BASE_PRESET,), self.to_dict(py)?))
     }
 
     fn __repr__(&self) -> String {
@@ -276,10 +283,20 @@ fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
     }
 }
 
-/// The receding-horizon settings of `planner_action` (`horizon = 1`: the greedy planner).
-fn horizon_config(horizon: i64, beam_width: i64) -> PyResult<HorizonConfig> {
-    let n = |name: &str, v: i64| usize::try_from(v).map_err(|_| invalid(name, format!("must be >= 1, got {v}")));
-    core(HorizonConfig { horizon: n("horizon", horizon)?, beam_width: n("beam_width", beam_width)? }.validated())
+/// The receding-horizon settings of `planner_action`; `None` takes `HorizonConfig::GREEDY`'s
+/// (horizon 1: the greedy planner).
+fn horizon_config(horizon: Option<i64>, beam_width: Option<i64>) -> PyResult<HorizonConfig> {
+    let d = HorizonConfig::GREEDY;
+    let n = |name: &str, v: Option<i64>, default: usize| {
+        v.map_or(Ok(default), |v| usize::try_from(v).map_err(|_| invalid(name, format!("must be >= 1, got {v}"))))
+    };
+    core(
+        HorizonConfig {
+            horizon: n("horizon", horizon, d.horizon)?,
+            beam_width: n("beam_width", beam_width, d.beam_width)?,
+        }
+        .validated(),
+    )
 }
 
 /// `planner_action` of one sim (GIL released).
@@ -288,8 +305,8 @@ fn plan_action<'py>(
     sim: &Sim,
     objective: &str,
     gamma: Option<f64>,
-    horizon: i64,
-    beam_width: i64,
+    horizon: Option<i64>,
+    beam_width: Option<i64>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let hz = horizon_config(horizon, beam_width)?;
     let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
@@ -441,14 +458,14 @@ impl PySim {
     }
 
     /// The planner's action (from the robot's belief only), in the action space: greedy, or
-    /// receding-horizon with `horizon > 1`.
-    #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 16))]
+    /// receding-horizon with `horizon > 1`; `None` takes `GREEDY_HORIZON` / `NONMYOPIC_BEAM_WIDTH`.
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None))]
     fn planner_action<'py>(
         slf: &Bound<'py, Self>,
         objective: &str,
         gamma: Option<f64>,
-        horizon: i64,
-        beam_width: i64,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         plan_action(slf.py(), &shared(slf)?.inner, objective, gamma, horizon, beam_width)
     }
@@ -560,14 +577,14 @@ impl PyBatchSim {
     }
 
     /// The planner's action of sub-env `index` (as `Sim.planner_action`).
-    #[pyo3(signature = (index, objective, gamma = None, horizon = 1, beam_width = 16))]
+    #[pyo3(signature = (index, objective, gamma = None, horizon = None, beam_width = None))]
     fn planner_action<'py>(
         slf: &Bound<'py, Self>,
         index: usize,
         objective: &str,
         gamma: Option<f64>,
-        horizon: i64,
-        beam_width: i64,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         plan_action(slf.py(), core(shared(slf)?.inner.sim(index))?, objective, gamma, horizon, beam_width)
     }
@@ -575,13 +592,13 @@ impl PyBatchSim {
     /// The planner's action of every sub-env (or of `indices`, in that order), on the batch's
     /// threads with the GIL released: float32 (m, 2), or int64 (m,) for a discrete action space.
     /// Row j equals `planner_action(indices[j], ...)`.
-    #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 16, indices = None))]
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, indices = None))]
     fn planner_actions<'py>(
         slf: &Bound<'py, Self>,
         objective: &str,
         gamma: Option<f64>,
-        horizon: i64,
-        beam_width: i64,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
         indices: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let py = slf.py();
@@ -601,6 +618,10 @@ impl PyBatchSim {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // The planners' defaults, defined once in the core (`HorizonConfig::DEFAULT`, `::GREEDY`).
+    m.add("NONMYOPIC_HORIZON", HorizonConfig::DEFAULT.horizon)?;
+    m.add("NONMYOPIC_BEAM_WIDTH", HorizonConfig::DEFAULT.beam_width)?;
+    m.add("GREEDY_HORIZON", HorizonConfig::GREEDY.horizon)?;
     m.add_class::<PyScenario>()?;
     m.add_class::<PySim>()?;
     m.add_class::<PyBatchSim>()

@@ -28,8 +28,13 @@ pub struct HorizonConfig {
 }
 
 impl HorizonConfig {
-    /// H = 12 steps, B = 16 paths (about 1 ms a decision at k = 300; BENCHMARKS.md).
+    /// The `nonmyopic` planner's defaults, H = 12 steps, B = 16 paths (about 1 ms a decision at
+    /// k = 300; BENCHMARKS.md). The one place these numbers live: the binding exports them as
+    /// `commaware.NONMYOPIC_HORIZON`, `commaware.NONMYOPIC_BEAM_WIDTH`.
     pub const DEFAULT: Self = Self { horizon: 12, beam_width: 16 };
+    /// `planner_action`'s defaults: H = 1, the greedy planner ([`plan`]), and the beam width of
+    /// [`Self::DEFAULT`] for a horizon given alone (`commaware.GREEDY_HORIZON`).
+    pub const GREEDY: Self = Self { horizon: 1, beam_width: Self::DEFAULT.beam_width };
     /// Largest horizon accepted.
     pub const MAX_HORIZON: usize = 64;
     /// Largest beam accepted.

@@ -43,7 +43,7 @@ use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
 pub use batch::{BatchSim, BatchStep};
-pub use scenario::{ActionType, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
+pub use scenario::{ActionType, BASE_PRESET, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
 
 use std::sync::Arc;
 
@@ -685,7 +685,7 @@ impl Sim {
     /// `objective` is a `planning::Objective` name; `"tot"` uses `gamma`, or the scenario's
     /// gamma(t) when `None`. The belief is read at truth-cell centres (module docs, step 2).
     pub fn planner_action(&self, objective: &str, gamma: Option<f64>) -> Result<Action> {
-        self.planner_action_horizon(objective, gamma, &HorizonConfig { horizon: 1, beam_width: 1 })
+        self.planner_action_horizon(objective, gamma, &HorizonConfig::GREEDY)
     }
 
     /// [`Sim::planner_action`] of the receding-horizon planner ([`planning::plan_horizon`]):

@@ -52,12 +52,31 @@
 use super::scenario::{ActionType, RewardMode, Scenario, Task};
 use crate::channel::{ChannelParams, Fading};
 use crate::error::{CoreError, Result};
+use crate::planning::{DEFAULT_THRESHOLD_DB, PlannerConfig};
+use crate::tracking::SensingModel;
+
+/// The preset a [`Scenario`] starts from when none is named, and the base of the others.
+pub const BASE_PRESET: &str = "paper_learning";
+
+impl Task {
+    /// The preset an environment of this task uses when none is named: `paper_learning`
+    /// (Figs. 3-6) for channel learning, `paper_tracking` (Figs. 7-9) for the tracking tasks.
+    pub fn default_preset(self) -> &'static str {
+        match self {
+            Self::ChannelLearning => BASE_PRESET,
+            Self::TargetTracking | Self::CommAware => "paper_tracking",
+        }
+    }
+}
 
 /// Names of the presets, in a fixed order.
 pub const PRESETS: [&str; 5] = ["paper_fig2", "paper_learning", "paper_tracking", "tracking_wall", "tracking_orbit"];
 
 impl Scenario {
-    /// The paper's learning scenario (Figs. 3-6), the base of the other presets.
+    /// The paper's learning scenario (Figs. 3-6), the base of the other presets. Its channel,
+    /// threshold, sensing model and planner candidates are the library defaults
+    /// (`ChannelParams::DEFAULT`, `DEFAULT_THRESHOLD_DB`, `SensingModel::DEFAULT`,
+    /// `PlannerConfig::DEFAULT`), which are the paper's values.
     fn paper_learning() -> Self {
         Self {
             task: Task::ChannelLearning,
@@ -67,14 +86,8 @@ impl Scenario {
             obstacles: Vec::new(),
             map_shape: (32, 32),
             base_station: [30.0, 30.0],
-            channel: ChannelParams {
-                k_db: -12.89,
-                n_pl: 3.0,
-                alpha_db2: 4.0,
-                beta_m: 10.0,
-                fading: Fading::Rician { k: 5.0 },
-            },
-            threshold_db: -55.0,
+            channel: ChannelParams::DEFAULT,
+            threshold_db: DEFAULT_THRESHOLD_DB,
             prior_fraction: 0.01,
             u_max_m: 1.0,
             action_type: ActionType::Continuous,
@@ -86,10 +99,10 @@ impl Scenario {
             estimate_theta: true,
             estimate_alpha: false,
             estimate_beta: false,
-            eta: 0.05,
-            eps: 0.01,
-            rho: 5.0,
-            r_s_m: 5.0,
+            eta: SensingModel::DEFAULT.eta,
+            eps: SensingModel::DEFAULT.eps,
+            rho: SensingModel::DEFAULT.rho,
+            r_s_m: SensingModel::DEFAULT.r_s_m,
             target_a: [1.0, 0.0, 0.0, 1.0],
             process_cov: [0.04, 0.0, 0.0, 0.04],
             target_x0: [12.0, 12.0],
@@ -102,9 +115,9 @@ impl Scenario {
             gamma_switch: 100,
             robot_start: None,
             truth: None,
-            planner_headings: 16,
-            planner_radii: 4,
-            planner_refine: true,
+            planner_headings: PlannerConfig::DEFAULT.n_headings,
+            planner_radii: PlannerConfig::DEFAULT.n_radii,
+            planner_refine: PlannerConfig::DEFAULT.refine,
         }
     }
 

@@ -16,7 +16,7 @@ use crate::geometry::{Point, Workspace, dist};
 use crate::planning::GammaSchedule;
 use crate::tracking::{Mat2, SensingModel};
 
-pub use super::presets::PRESETS;
+pub use super::presets::{BASE_PRESET, PRESETS};
 pub use super::validation::{
     MAX_BATCH_BYTES, MAX_BETA_CELLS, MAX_FILTER_COND, MAX_STRUCTURE_BYTES, MAX_TARGET_RANGE_M, edit_distance,
 };
