@@ -377,7 +377,8 @@ class RandomPolicy(Policy):
 
 
 class LawnmowerPolicy(Policy):
-    """A boustrophedon ("lawnmower") sweep of the workspace at full speed, deterministic.
+    """A boustrophedon ("lawnmower") sweep of the workspace at full speed, deterministic (planned in Rust,
+    ``commaware.Lawnmower``; ``planning::lawnmower`` documents the sweep).
 
     At the start of each episode (the observation's ``time`` entry is 0) it plans a serpentine of ``n``
     parallel lanes along the longer side of the workspace, ``s = extent / n`` apart, lane j on the line
@@ -396,72 +397,15 @@ class LawnmowerPolicy(Policy):
 
     def __init__(self, env: Any):
         native, vector = _bind(env)
-        sc = native.scenario.to_dict()
-        self._lo = np.array([sc["x"][0], sc["y"][0]], dtype=np.float64)
-        self._hi = np.array([sc["x"][1], sc["y"][1]], dtype=np.float64)
-        self._u_max = float(sc["u_max"])
-        self._budget = float(sc["max_episode_steps"]) * self._u_max
         self._vector = vector
-        self._n = native.num_envs if vector else 1
-        self._discrete = sc["action_type"] == "discrete"
-        if self._discrete:
-            h, n_speeds = int(sc["n_headings"]), int(sc["n_speeds"])
-            angles = 2.0 * np.pi * np.arange(h) / h
-            speeds = self._u_max * np.arange(1, n_speeds + 1) / n_speeds
-            moves = [(0.0, 0.0)] + [(v * np.cos(a), v * np.sin(a)) for a in angles for v in speeds]
-            self._controls = np.array(moves, dtype=np.float64)
-        self._plans: list[tuple[np.ndarray, np.ndarray] | None] = [None] * self._n
-        self._cursor = np.zeros(self._n)
+        self._mower = commaware.Lawnmower(native.scenario, native.num_envs if vector else 1)
 
     def reset(self, seed: int | Sequence[int] | None = None) -> None:
-        self._plans = [None] * self._n
-        self._cursor = np.zeros(self._n)
+        self._mower.reset()
 
     def plan(self, start: np.ndarray) -> np.ndarray:
         """The sweep's waypoints from ``start`` [m] (the first row is ``start``), shape (k, 2)."""
-        start = np.asarray(start, dtype=np.float64)
-        extent = self._hi - self._lo
-        along = 0 if extent[0] >= extent[1] else 1  # lanes run along the longer axis
-        across = 1 - along
-        best: tuple[float, int, np.ndarray] | None = None
-        max_lanes = max(1, int(np.ceil(extent[across] / (0.5 * self._u_max))))
-        for n in range(1, max_lanes + 1):
-            s = extent[across] / n
-            m = 0.5 * min(s, 0.5 * extent[along])
-            a0, a1 = self._lo[along] + m, self._hi[along] - m
-            lanes = self._lo[across] + s * (np.arange(n) + 0.5)
-            candidates = []
-            for flip_lanes in (False, True):
-                for flip_dir in (False, True):
-                    pts = []
-                    for j, c in enumerate(lanes[::-1] if flip_lanes else lanes):
-                        ends = (a0, a1) if (j % 2 == 0) != flip_dir else (a1, a0)
-                        for e in ends:
-                            p = np.empty(2)
-                            p[along], p[across] = e, c
-                            pts.append(p)
-                    candidates.append(np.array(pts))
-            path = min(candidates, key=lambda w: float(np.linalg.norm(w[0] - start)))
-            way = np.vstack([start, path])
-            length = float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1)))
-            gap = abs(length - self._budget)
-            if best is None or gap < best[0]:
-                best = (gap, n, way)
-        assert best is not None
-        return best[2]
-
-    def _point(self, i: int, arc: float) -> np.ndarray:
-        way, cum = self._plans[i]  # type: ignore[misc]
-        total = cum[-1]
-        if total <= 0.0:
-            return way[0]
-        arc = arc % (2.0 * total)
-        if arc > total:  # walking the path back
-            arc = 2.0 * total - arc
-        k = int(np.clip(np.searchsorted(cum, arc, side="right") - 1, 0, len(way) - 2))
-        seg = cum[k + 1] - cum[k]
-        w = 0.0 if seg <= 0.0 else (arc - cum[k]) / seg
-        return way[k] + w * (way[k + 1] - way[k])
+        return self._mower.plan(np.asarray(start, dtype=np.float64))
 
     def predict(
         self,
@@ -470,28 +414,10 @@ class LawnmowerPolicy(Policy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[Any, Any]:
-        robot = np.asarray(observation["robot"], dtype=np.float64).reshape(self._n, 2)
-        time = np.asarray(observation["time"], dtype=np.float64).reshape(self._n)
-        q = self._lo + 0.5 * (robot + 1.0) * (self._hi - self._lo)
-        actions = []
-        for i in range(self._n):
-            if self._plans[i] is None or time[i] == 0.0:
-                way = self.plan(q[i])
-                cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(way, axis=0), axis=1))])
-                self._plans[i] = (way, cum)
-                self._cursor[i] = 0.0
-            self._cursor[i] += self._u_max
-            u = self._point(i, self._cursor[i]) - q[i]
-            norm = float(np.linalg.norm(u))
-            if norm > self._u_max:
-                u *= self._u_max / norm
-            if self._discrete:
-                actions.append(int(np.argmin(np.linalg.norm(self._controls - u, axis=1))))
-            else:
-                actions.append(np.clip(u / self._u_max, -1.0, 1.0).astype(np.float32))
+        actions = self._mower.actions(observation["robot"], observation["time"])
         if self._vector:
-            return np.asarray(actions), state
-        return actions[0], state
+            return actions, state
+        return (int(actions[0]) if actions.ndim == 1 else actions[0]), state
 
 
 class SB3Policy(Policy):

@@ -387,3 +387,18 @@ class BatchSim:
         indices: ArrayLike | None = None,
     ) -> NDArray[np.float32] | NDArray[np.int64]: ...
     def render_state(self, index: int) -> dict[str, Any]: ...
+
+@final
+class Lawnmower:
+    """The lawnmower planner of ``num_envs`` robots of one scenario: a boustrophedon sweep sized to the
+    episode (``max_episode_steps * u_max``), planned at each episode start (``time`` = 0)."""
+
+    def __new__(cls, scenario: Scenario, num_envs: int = 1) -> Lawnmower: ...
+    @property
+    def num_envs(self) -> int: ...
+    def reset(self) -> None: ...
+    def plan(self, start: ArrayLike) -> NDArray[np.float64]:
+        """The sweep's waypoints from ``start`` (2,) [m], float64 (k, 2); the first row is ``start``."""
+    def actions(self, robot: ArrayLike, time: ArrayLike) -> NDArray[np.float32] | NDArray[np.int64]:
+        """The actions from the observations' ``robot`` (num_envs x 2 entries) and ``time`` (num_envs): float32
+        (num_envs, 2), or int64 (num_envs,) for a discrete action space."""

@@ -14,7 +14,7 @@
 //! | [`estimation`] | Eq. 3-6: theta, alpha, beta, base-station position |
 //! | [`prediction`] | Eq. 7-11: the incremental kriging predictor |
 //! | [`tracking`] | Eq. 14-18: sensing model, Kalman filter over a packet-dropping link |
-//! | [`planning`] | Eq. 12-13, 19-21: objectives, the greedy and the receding-horizon planners |
+//! | [`planning`] | Eq. 12-13, 19-21: objectives, the greedy, receding-horizon and lawnmower planners |
 //! | [`sim`] | Sec. III: the environment transition |
 //!
 //! [`linalg`] (the growable Cholesky factor) and [`simd`] (run-time CPU dispatch of the hot

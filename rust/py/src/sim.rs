@@ -2,8 +2,8 @@
 
 use commaware_core::planning::HorizonConfig;
 use commaware_core::sim::{
-    Action, ActionType, BASE_PRESET, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Task,
-    Value,
+    Action, ActionType, BASE_PRESET, BatchSim, Info, LawnmowerPolicy, N_MAPS, Observation, PRESETS, Scenario, Sim,
+    TARGET_LEN, Task, Value,
 };
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -617,6 +617,75 @@ impl PyBatchSim {
     }
 }
 
+/// The lawnmower planner of `num_envs` robots of one scenario (`planning::lawnmower`), driven by
+/// their observations: a boustrophedon sweep sized to the episode, planned at each episode start.
+#[pyclass(name = "Lawnmower", module = "commaware._core")]
+pub struct PyLawnmower {
+    inner: LawnmowerPolicy,
+    discrete: bool,
+}
+
+#[pymethods]
+impl PyLawnmower {
+    #[new]
+    #[pyo3(signature = (scenario, num_envs = 1))]
+    fn new(scenario: &PyScenario, num_envs: usize) -> PyResult<Self> {
+        Ok(Self {
+            inner: core(LawnmowerPolicy::new(&scenario.inner, num_envs))?,
+            discrete: scenario.inner.action_type == ActionType::Discrete,
+        })
+    }
+
+    /// Number of robots.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    /// Forgets every sweep: the next `actions` plan new ones.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// The sweep's waypoints from `start` (2,) [m]: float64 (k, 2), the first row `start`.
+    fn plan<'py>(&self, py: Python<'py>, start: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (a, kind) = as_array("start", start)?;
+        if !matches!(kind, b'f' | b'i' | b'u') || a.shape() != [2] {
+            return Err(invalid("start", format!("must be a real array of shape (2,), got shape {:?}", a.shape())));
+        }
+        let v = float64_data(&a)?;
+        let way = core(self.inner.plan([v[0], v[1]]))?;
+        Ok(convert::points_to_py(py, &way).into_any())
+    }
+
+    /// The actions from the observations' `robot` (num_envs x 2 entries, any shape) and `time`
+    /// (num_envs entries; 0 starts a new sweep): float32 (num_envs, 2), or int64 (num_envs,)
+    /// for a discrete action space.
+    fn actions<'py>(
+        &mut self,
+        py: Python<'py>,
+        robot: &Bound<'py, PyAny>,
+        time: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let n = self.inner.num_envs();
+        let real = |name: &str, obj: &Bound<'py, PyAny>, len: usize| -> PyResult<Vec<f64>> {
+            let (a, kind) = as_array(name, obj)?;
+            if !matches!(kind, b'f' | b'i' | b'u') || a.len() != len {
+                return Err(invalid(
+                    name,
+                    format!("must be {len} real numbers, got shape {:?} dtype {}", a.shape(), a.dtype()),
+                ));
+            }
+            float64_data(&a)
+        };
+        let r = real("robot", robot, 2 * n)?;
+        let t = real("time", time, n)?;
+        let r: Vec<[f64; 2]> = r.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+        let out = core(self.inner.actions(&r, &t))?;
+        actions_to_py(py, &out, self.discrete)
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // The planners' defaults, defined once in the core (`HorizonConfig::DEFAULT`, `::GREEDY`).
     m.add("NONMYOPIC_HORIZON", HorizonConfig::DEFAULT.horizon)?;
@@ -624,5 +693,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GREEDY_HORIZON", HorizonConfig::GREEDY.horizon)?;
     m.add_class::<PyScenario>()?;
     m.add_class::<PySim>()?;
-    m.add_class::<PyBatchSim>()
+    m.add_class::<PyBatchSim>()?;
+    m.add_class::<PyLawnmower>()
 }

@@ -6,14 +6,16 @@
 //! | [`objectives`] | Eq. 12, 19, 21, Sec. III-A | J_chnl, J_tgt, J_tot, gamma(t), the unaware and optimal channel-learning objectives, [`PlanContext`] |
 //! | [`greedy`] | Eq. 13, 20, 21 | one step: argmax over candidate controls in U, refined ([`plan`], [`greedy`]) |
 //! | [`horizon`] | Eq. 12, 19, 21 over H steps | beam search over H-step paths ([`plan_horizon`]) |
+//! | [`lawnmower`] | - (a coverage baseline) | a boustrophedon sweep sized to the episode ([`Lawnmower`]) |
 //!
 //! Every planner solves `u* = argmax J(u) s.t. Psi(q, u) = q + u in W_f, ||u|| <= u_max`, from
 //! the robot's belief only (never the truth). Dependencies point down the table: the greedy
 //! planner scores [`objectives`], the horizon planner reuses the greedy candidate set (and is
-//! the greedy planner at H = 1).
+//! the greedy planner at H = 1). The lawnmower reads no belief at all.
 
 pub mod greedy;
 pub mod horizon;
+pub mod lawnmower;
 pub mod objectives;
 
 #[cfg(test)]
@@ -24,6 +26,7 @@ pub use greedy::{
     plan, step,
 };
 pub use horizon::{HorizonConfig, plan_horizon};
+pub use lawnmower::{Lawnmower, LawnmowerConfig, Sweep};
 pub use objectives::{
     DEFAULT_THRESHOLD_DB, GammaSchedule, Objective, ObjectiveValue, PlanContext, max_info_trace, objective_values,
 };

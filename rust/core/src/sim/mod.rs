@@ -34,6 +34,7 @@
 //! Target (initial state and zeta), Sensing (v).
 
 mod batch;
+mod lawnmower;
 mod presets;
 pub mod scenario;
 mod validation;
@@ -43,6 +44,7 @@ use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
 pub use batch::{BatchSim, BatchStep};
+pub use lawnmower::LawnmowerPolicy;
 pub use scenario::{ActionType, BASE_PRESET, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
 
 use std::sync::Arc;
@@ -710,22 +712,7 @@ impl Sim {
             target_a: Some(self.scenario.target_matrices().0),
         };
         let u = planning::plan_horizon(&ctx, objective, &self.planner, hz)?.u;
-        Ok(match s.action_type {
-            ActionType::Continuous => {
-                Action::Continuous([(u[0] / s.u_max_m).clamp(-1.0, 1.0), (u[1] / s.u_max_m).clamp(-1.0, 1.0)])
-            }
-            ActionType::Discrete => {
-                let mut best = (0, f64::INFINITY);
-                for i in 0..s.n_discrete_actions() {
-                    let c = discrete_control(s, i);
-                    let d = (c[0] - u[0]).hypot(c[1] - u[1]);
-                    if d < best.1 {
-                        best = (i, d);
-                    }
-                }
-                Action::Discrete(best.0 as i64)
-            }
-        })
+        Ok(action_for_control(s, u))
     }
 
     /// The state for rendering.
@@ -752,6 +739,28 @@ impl Sim {
             predictor_beta_m: ep.predictor.beta_m(),
             predictor_noise_var_db2: ep.predictor.noise_var_db2(),
         })
+    }
+}
+
+/// The action of the control `u` [m] (`||u|| <= u_max`): continuous u / u_max (clamped to
+/// [-1, 1]), discrete the action whose control ([`Sim::control`]) is nearest u (ties: the lower
+/// index).
+pub(crate) fn action_for_control(s: &Scenario, u: [f64; 2]) -> Action {
+    match s.action_type {
+        ActionType::Continuous => {
+            Action::Continuous([(u[0] / s.u_max_m).clamp(-1.0, 1.0), (u[1] / s.u_max_m).clamp(-1.0, 1.0)])
+        }
+        ActionType::Discrete => {
+            let mut best = (0, f64::INFINITY);
+            for i in 0..s.n_discrete_actions() {
+                let c = discrete_control(s, i);
+                let d = (c[0] - u[0]).hypot(c[1] - u[1]);
+                if d < best.1 {
+                    best = (i, d);
+                }
+            }
+            Action::Discrete(best.0 as i64)
+        }
     }
 }
 
