@@ -1,5 +1,6 @@
 //! The scenario presets: the paper's (Figs. 2-9) and two tracking benchmarks, the one place
-//! where the scenario numbers live.
+//! where the scenario numbers live (the base preset takes the channel, the threshold, the
+//! sensing model and the planner's candidates from the library defaults, which are the paper's).
 //!
 //! | preset | paper | workspace | q_b [m] | channel | other |
 //! |---|---|---|---|---|---|
@@ -195,6 +196,15 @@ mod tests {
         assert_eq!(l.n_prior().unwrap(), 100);
         let t = Scenario::preset("paper_tracking").unwrap();
         assert_eq!((t.channel.alpha_db2, t.eta, t.eps, t.rho, t.r_s_m), (2.0, 0.05, 0.01, 5.0, 5.0));
+    }
+
+    #[test]
+    fn every_task_has_a_default_preset() {
+        assert_eq!(Scenario::preset(BASE_PRESET).unwrap(), Scenario::paper_learning());
+        for task in Task::ALL {
+            let s = Scenario::preset(task.default_preset()).unwrap();
+            assert_eq!(s.task.has_target(), task.has_target(), "{task:?}");
+        }
     }
 
     #[test]
