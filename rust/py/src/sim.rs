@@ -2,7 +2,8 @@
 
 use commaware_core::planning::HorizonConfig;
 use commaware_core::sim::{
-    Action, ActionType, BatchSim, Info, N_MAPS, Observation, PRESETS, Scenario, Sim, TARGET_LEN, Task, Value,
+    Action, ActionType, BASE_PRESET, BatchSim, Info, LawnmowerPolicy, N_MAPS, Observation, PRESETS, Scenario, Sim,
+    TARGET_LEN, Task, Value,
 };
 use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -113,6 +114,12 @@ impl PyScenario {
         PRESETS.to_vec()
     }
 
+    /// The preset an environment of `task` uses when none is named.
+    #[staticmethod]
+    fn default_preset(task: &str) -> PyResult<&'static str> {
+        Ok(core(Task::from_name(task))?.default_preset())
+    }
+
     /// Every override key.
     #[staticmethod]
     fn keys() -> Vec<&'static str> {
@@ -136,7 +143,7 @@ impl PyScenario {
     }
 
     fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((&'static str,), Bound<'py, PyDict>)> {
-        Ok((("paper_learning",), self.to_dict(py)?))
+        Ok(((BASE_PRESET,), self.to_dict(py)?))
     }
 
     fn __repr__(&self) -> String {
@@ -276,10 +283,20 @@ fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
     }
 }
 
-/// The receding-horizon settings of `planner_action` (`horizon = 1`: the greedy planner).
-fn horizon_config(horizon: i64, beam_width: i64) -> PyResult<HorizonConfig> {
-    let n = |name: &str, v: i64| usize::try_from(v).map_err(|_| invalid(name, format!("must be >= 1, got {v}")));
-    core(HorizonConfig { horizon: n("horizon", horizon)?, beam_width: n("beam_width", beam_width)? }.validated())
+/// The receding-horizon settings of `planner_action`; `None` takes `HorizonConfig::GREEDY`'s
+/// (horizon 1: the greedy planner).
+fn horizon_config(horizon: Option<i64>, beam_width: Option<i64>) -> PyResult<HorizonConfig> {
+    let d = HorizonConfig::GREEDY;
+    let n = |name: &str, v: Option<i64>, default: usize| {
+        v.map_or(Ok(default), |v| usize::try_from(v).map_err(|_| invalid(name, format!("must be >= 1, got {v}"))))
+    };
+    core(
+        HorizonConfig {
+            horizon: n("horizon", horizon, d.horizon)?,
+            beam_width: n("beam_width", beam_width, d.beam_width)?,
+        }
+        .validated(),
+    )
 }
 
 /// `planner_action` of one sim (GIL released).
@@ -288,8 +305,8 @@ fn plan_action<'py>(
     sim: &Sim,
     objective: &str,
     gamma: Option<f64>,
-    horizon: i64,
-    beam_width: i64,
+    horizon: Option<i64>,
+    beam_width: Option<i64>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let hz = horizon_config(horizon, beam_width)?;
     let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
@@ -441,14 +458,14 @@ impl PySim {
     }
 
     /// The planner's action (from the robot's belief only), in the action space: greedy, or
-    /// receding-horizon with `horizon > 1`.
-    #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 16))]
+    /// receding-horizon with `horizon > 1`; `None` takes `GREEDY_HORIZON` / `NONMYOPIC_BEAM_WIDTH`.
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None))]
     fn planner_action<'py>(
         slf: &Bound<'py, Self>,
         objective: &str,
         gamma: Option<f64>,
-        horizon: i64,
-        beam_width: i64,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         plan_action(slf.py(), &shared(slf)?.inner, objective, gamma, horizon, beam_width)
     }
@@ -572,14 +589,14 @@ impl PyBatchSim {
     }
 
     /// The planner's action of sub-env `index` (as `Sim.planner_action`).
-    #[pyo3(signature = (index, objective, gamma = None, horizon = 1, beam_width = 16))]
+    #[pyo3(signature = (index, objective, gamma = None, horizon = None, beam_width = None))]
     fn planner_action<'py>(
         slf: &Bound<'py, Self>,
         index: usize,
         objective: &str,
         gamma: Option<f64>,
-        horizon: i64,
-        beam_width: i64,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         plan_action(slf.py(), core(shared(slf)?.inner.sim(index))?, objective, gamma, horizon, beam_width)
     }
@@ -587,13 +604,13 @@ impl PyBatchSim {
     /// The planner's action of every sub-env (or of `indices`, in that order), on the batch's
     /// threads with the GIL released: float32 (m, 2), or int64 (m,) for a discrete action space.
     /// Row j equals `planner_action(indices[j], ...)`.
-    #[pyo3(signature = (objective, gamma = None, horizon = 1, beam_width = 16, indices = None))]
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, indices = None))]
     fn planner_actions<'py>(
         slf: &Bound<'py, Self>,
         objective: &str,
         gamma: Option<f64>,
-        horizon: i64,
-        beam_width: i64,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
         indices: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let py = slf.py();
@@ -612,8 +629,82 @@ impl PyBatchSim {
     }
 }
 
+/// The lawnmower planner of `num_envs` robots of one scenario (`planning::lawnmower`), driven by
+/// their observations: a boustrophedon sweep sized to the episode, planned at each episode start.
+#[pyclass(name = "Lawnmower", module = "commaware._core")]
+pub struct PyLawnmower {
+    inner: LawnmowerPolicy,
+    discrete: bool,
+}
+
+#[pymethods]
+impl PyLawnmower {
+    #[new]
+    #[pyo3(signature = (scenario, num_envs = 1))]
+    fn new(scenario: &PyScenario, num_envs: usize) -> PyResult<Self> {
+        Ok(Self {
+            inner: core(LawnmowerPolicy::new(&scenario.inner, num_envs))?,
+            discrete: scenario.inner.action_type == ActionType::Discrete,
+        })
+    }
+
+    /// Number of robots.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    /// Forgets every sweep: the next `actions` plan new ones.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// The sweep's waypoints from `start` (2,) [m]: float64 (k, 2), the first row `start`.
+    fn plan<'py>(&self, py: Python<'py>, start: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (a, kind) = as_array("start", start)?;
+        if !matches!(kind, b'f' | b'i' | b'u') || a.shape() != [2] {
+            return Err(invalid("start", format!("must be a real array of shape (2,), got shape {:?}", a.shape())));
+        }
+        let v = float64_data(&a)?;
+        let way = core(self.inner.plan([v[0], v[1]]))?;
+        Ok(convert::points_to_py(py, &way).into_any())
+    }
+
+    /// The actions from the observations' `robot` (num_envs x 2 entries, any shape) and `time`
+    /// (num_envs entries; 0 starts a new sweep): float32 (num_envs, 2), or int64 (num_envs,)
+    /// for a discrete action space.
+    fn actions<'py>(
+        &mut self,
+        py: Python<'py>,
+        robot: &Bound<'py, PyAny>,
+        time: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let n = self.inner.num_envs();
+        let real = |name: &str, obj: &Bound<'py, PyAny>, len: usize| -> PyResult<Vec<f64>> {
+            let (a, kind) = as_array(name, obj)?;
+            if !matches!(kind, b'f' | b'i' | b'u') || a.len() != len {
+                return Err(invalid(
+                    name,
+                    format!("must be {len} real numbers, got shape {:?} dtype {}", a.shape(), a.dtype()),
+                ));
+            }
+            float64_data(&a)
+        };
+        let r = real("robot", robot, 2 * n)?;
+        let t = real("time", time, n)?;
+        let r: Vec<[f64; 2]> = r.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+        let out = core(self.inner.actions(&r, &t))?;
+        actions_to_py(py, &out, self.discrete)
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // The planners' defaults, defined once in the core (`HorizonConfig::DEFAULT`, `::GREEDY`).
+    m.add("NONMYOPIC_HORIZON", HorizonConfig::DEFAULT.horizon)?;
+    m.add("NONMYOPIC_BEAM_WIDTH", HorizonConfig::DEFAULT.beam_width)?;
+    m.add("GREEDY_HORIZON", HorizonConfig::GREEDY.horizon)?;
     m.add_class::<PyScenario>()?;
     m.add_class::<PySim>()?;
-    m.add_class::<PyBatchSim>()
+    m.add_class::<PyBatchSim>()?;
+    m.add_class::<PyLawnmower>()
 }
