@@ -8,7 +8,8 @@
   machine or a cluster), with the progress bar; results do not depend on it.
 - :mod:`baselines.stats`: seedable percentile bootstrap CIs and paired differences over seeds.
 - :mod:`baselines.evaluate`: :func:`~baselines.evaluate.evaluate` and the CLI ``python -m baselines.evaluate``.
-- :mod:`baselines.plots`, :mod:`baselines.results`: figures and the atomically written results folder.
+- :mod:`baselines.plots`, :mod:`baselines.results`, :mod:`baselines.style`: figures, atomic writes (the one helper
+  of every package) and the figure style (palette and canvas) that ``paper`` and ``benchmarks`` share.
 
 Held-out evaluation seeds start at 10000; training uses seeds below 10000.
 """

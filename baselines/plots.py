@@ -5,7 +5,7 @@
 - :func:`plot_trajectories`: one panel per policy on the same seed: the true SNR map (viridis) with the
   threshold contour, the robot's path (start and end marked), the true target path and the base station.
 
-Colours are the Okabe-Ito palette (colour-blind safe) with distinct line styles.
+Colours, line styles and the figure canvas are those of :mod:`baselines.style`.
 """
 
 from __future__ import annotations
@@ -18,12 +18,9 @@ import numpy as np
 
 from baselines.runner import EpisodeRecord
 from baselines.stats import BOOTSTRAP_SEED, N_RESAMPLES, mean_ci
+from baselines.style import BASE_STATION, TARGET, curve_style, figure
 
-__all__ = ["COLORS", "plot_series", "plot_trajectories"]
-
-#: Okabe-Ito colours, the yellow last (hard to see on white).
-COLORS = ("#000000", "#E69F00", "#56B4E9", "#009E73", "#0072B2", "#D55E00", "#CC79A7", "#F0E442")
-_STYLES = ("-", "--", "-.", ":")
+__all__ = ["plot_series", "plot_trajectories"]
 
 #: Axis labels of the per-step traces.
 SERIES_LABELS = {
@@ -37,15 +34,6 @@ SERIES_LABELS = {
 }
 
 
-def _figure(figsize: tuple[float, float]) -> Any:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def plot_series(
     records: Mapping[str, Sequence[EpisodeRecord]],
     key: str = "trace_p",
@@ -55,7 +43,7 @@ def plot_series(
 ) -> Any:
     """A figure of trace ``key`` against time: per policy (the mapping's keys) the mean over its episodes and
     the 95 % percentile bootstrap band over seeds. Log scale when every value is positive."""
-    fig = _figure((7.0, 4.2))
+    fig = figure(7.0, 4.2)
     ax = fig.add_subplot()
     positive = True
     for i, (policy, recs) in enumerate(records.items()):
@@ -66,9 +54,9 @@ def plot_series(
         positive &= bool(np.all(values > 0))
         est = mean_ci(values, n_resamples=n_resamples, seed=seed)
         t = np.arange(1, length + 1)
-        color, style = COLORS[i % len(COLORS)], _STYLES[(i // len(COLORS) + i) % len(_STYLES)]
-        ax.plot(t, est.mean, style, color=color, linewidth=1.5, label=f"{policy} (n = {len(recs)})")
-        ax.fill_between(t, est.low, est.high, color=color, alpha=0.2, linewidth=0)
+        style = curve_style(i)
+        ax.plot(t, est.mean, **style, linewidth=1.5, label=f"{policy} (n = {len(recs)})")
+        ax.fill_between(t, est.low, est.high, color=style["color"], alpha=0.2, linewidth=0)
     if positive:
         ax.set_yscale("log")
     ax.set_xlabel("time step t")
@@ -93,7 +81,7 @@ def plot_trajectories(records: Mapping[str, EpisodeRecord], title: str = "") -> 
     n = len(records)
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig = _figure((4.0 * cols + 1.2, 4.3 * rows + 0.8))
+    fig = figure(4.0 * cols + 1.2, 4.3 * rows + 0.8)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     extent = (*world.x, *world.y)
     truth = world.truth_snr_db
@@ -117,13 +105,13 @@ def plot_trajectories(records: Mapping[str, EpisodeRecord], title: str = "") -> 
         for x0, y0, x1, y1 in world.obstacles:
             ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="0.4", edgecolor="k", hatch="//"))
         if len(rec.target):
-            ax.plot(rec.target[:, 0], rec.target[:, 1], "--", color=COLORS[1], linewidth=1.5, path_effects=stroke)
-            ax.plot(*rec.target[-1], "X", color=COLORS[1], mec="k", markersize=8)
+            ax.plot(rec.target[:, 0], rec.target[:, 1], "--", color=TARGET, linewidth=1.5, path_effects=stroke)
+            ax.plot(*rec.target[-1], "X", color=TARGET, mec="k", markersize=8)
         p = rec.positions
         ax.plot(p[:, 0], p[:, 1], "-", color="white", linewidth=1.5, path_effects=stroke)
         ax.plot(*p[0], "o", color="white", mec="k", markersize=8)
         ax.plot(*p[-1], "s", color="white", mec="k", markersize=8)
-        ax.plot(bx, by, "^", color=COLORS[6], mec="k", markersize=11, clip_on=False)
+        ax.plot(bx, by, "^", color=BASE_STATION, mec="k", markersize=11, clip_on=False)
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
         ax.set_aspect("equal")
@@ -137,9 +125,9 @@ def plot_trajectories(records: Mapping[str, EpisodeRecord], title: str = "") -> 
         Line2D([], [], color="white", linewidth=1.5, path_effects=stroke, label="robot path"),
         Line2D([], [], marker="o", color="white", mec="k", linestyle="none", markersize=8, label="robot start"),
         Line2D([], [], marker="s", color="white", mec="k", linestyle="none", markersize=8, label="robot end"),
-        Line2D([], [], color=COLORS[1], linestyle="--", path_effects=stroke, label="true target path"),
-        Line2D([], [], marker="X", color=COLORS[1], mec="k", linestyle="none", markersize=8, label="target end"),
-        Line2D([], [], marker="^", color=COLORS[6], mec="k", linestyle="none", markersize=10, label="base station"),
+        Line2D([], [], color=TARGET, linestyle="--", path_effects=stroke, label="true target path"),
+        Line2D([], [], marker="X", color=TARGET, mec="k", linestyle="none", markersize=8, label="target end"),
+        Line2D([], [], marker="^", color=BASE_STATION, mec="k", linestyle="none", markersize=10, label="base station"),
         Line2D([], [], color="white", linewidth=1.0, label=f"threshold {world.threshold_db:g} dB"),
     ]
     if not any(len(r.target) for r in records.values()):

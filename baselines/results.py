@@ -1,5 +1,7 @@
-"""The results folder: every file written atomically (a temporary file in the same folder, then ``os.replace``),
-so a killed run leaves either the previous file or the new one, never half of one."""
+"""Atomic writes, the one helper of every package: a temporary file in the same folder, flushed and fsynced, then
+``os.replace`` (:func:`atomic_write`), so a killed run leaves either the previous file or the new one, never half of
+one. Evaluations, training checkpoints, agents (:func:`replace_folder`: a whole folder), figures and benchmark
+reports all write through it."""
 
 from __future__ import annotations
 
@@ -8,12 +10,13 @@ import csv
 import io
 import json
 import os
+import shutil
 import uuid
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "write_csv", "write_figure", "write_json"]
+__all__ = ["atomic_write", "replace_folder", "write_csv", "write_figure", "write_json", "write_text"]
 
 
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
@@ -32,6 +35,35 @@ def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+    return path
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """A text file (UTF-8)."""
+    data = text.encode()
+    return atomic_write(path, lambda f: f.write(data))
+
+
+def replace_folder(path: str | Path, fill: Callable[[Path], None]) -> Path:
+    """Calls ``fill(tmp)`` on an empty temporary folder beside ``path`` (write its files with :func:`atomic_write`),
+    then renames it to ``path``; a previous ``path`` is renamed aside first and removed after. A failure in ``fill``
+    leaves ``path`` as it was; only a kill between the two renames leaves ``path`` missing (the previous folder is
+    then ``.<name>.<hex>.old`` beside it)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tag = uuid.uuid4().hex
+    tmp = path.with_name(f".{path.name}.{tag}.tmp")
+    tmp.mkdir()
+    try:
+        fill(tmp)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = path.with_name(f".{path.name}.{tag}.old")
+    if path.exists():
+        os.replace(path, old)
+    os.replace(tmp, path)
+    shutil.rmtree(old, ignore_errors=True)
     return path
 
 

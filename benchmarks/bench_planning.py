@@ -173,14 +173,13 @@ def study(quick: bool) -> tuple[str, dict]:
 
 
 def plot(data: dict) -> None:
-    import matplotlib
+    from baselines.results import write_figure
+    from baselines.style import curve_style, figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    for name, c in data["curves"].items():
-        a.plot(np.arange(len(c)), c, label=name)
+    fig = figure(10, 4)
+    a, b = fig.subplots(1, 2)
+    for i, (name, c) in enumerate(data["curves"].items()):
+        a.plot(np.arange(len(c)), c, **curve_style(i), label=name)
     a.set_xlabel("step t")
     a.set_ylabel("sigma^2_ave over W_f [dB^2]")
     a.set_title("Channel learning: optimal vs Eq. 12")
@@ -189,10 +188,7 @@ def plot(data: dict) -> None:
     b.bar(names, [1e3 * np.median(data["times"][n]) for n in names])
     b.set_ylabel("median decision time [ms]")
     b.set_title("Decision time (k grows from 25)")
-    fig.tight_layout()
-    FIG.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(FIG, dpi=100)
-    plt.close(fig)
+    write_figure(FIG, fig, dpi=100)
 
 
 def run(quick: bool) -> str:

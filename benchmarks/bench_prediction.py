@@ -104,17 +104,17 @@ def slope(ks, ts) -> float:
 
 
 def plot(results: dict[int, list[tuple[int, float, float]]]) -> None:
-    import matplotlib
+    from baselines.results import write_figure
+    from baselines.style import COLORS, MARKERS, figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    for side, marker in zip(SIDES, ("o", "s"), strict=True):
+    fig = figure(6.0, 4.2)
+    ax = fig.subplots()
+    for i, side in enumerate(SIDES):
         rows = results[side]
         ks = [r[0] for r in rows]
-        ax.loglog(ks, [r[1] * 1e3 for r in rows], marker=marker, label=f"Rust incremental, {side}x{side}")
-        ax.loglog(ks, [r[2] * 1e3 for r in rows], marker=marker, ls="--", label=f"numpy re-solve, {side}x{side}")
+        style = {"marker": MARKERS[i], "color": COLORS[i]}
+        ax.loglog(ks, [r[1] * 1e3 for r in rows], **style, label=f"Rust incremental, {side}x{side}")
+        ax.loglog(ks, [r[2] * 1e3 for r in rows], **style, ls="--", label=f"numpy re-solve, {side}x{side}")
     ks = np.array([r[0] for r in results[SIDES[0]]], float)
     t0 = results[SIDES[0]][0][1] * 1e3
     ax.loglog(ks, t0 * ks / ks[0], color="0.6", lw=0.8, ls=":", label="proportional to k")
@@ -123,10 +123,7 @@ def plot(results: dict[int, list[tuple[int, float, float]]]) -> None:
     ax.set_title("add one measurement + refresh belief mean & variance")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    FIG.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(FIG, dpi=120)
-    plt.close(fig)
+    write_figure(FIG, fig, dpi=120)
 
 
 def run(quick: bool) -> str:

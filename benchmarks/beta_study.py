@@ -40,6 +40,8 @@ import commaware as ca
 import numpy as np
 from tqdm import tqdm
 
+from baselines.results import write_text
+
 HERE = Path(__file__).resolve().parent
 EXTENT_M, RES_M = 50.0, 0.5
 N_SIDE = int(EXTENT_M / RES_M)
@@ -132,26 +134,22 @@ def table(results: dict[float, np.ndarray]) -> str:
 
 
 def figure(results: dict[float, np.ndarray], path: Path) -> None:
-    import matplotlib
+    from baselines.results import write_figure
+    from baselines.style import OKABE_ITO, figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(results), figsize=(6.5 * len(results), 4.8), sharey=True)
+    fig = figure(6.5 * len(results), 4.8)
+    axes = fig.subplots(1, len(results), sharey=True)
     labels = ["Eq. 6\nplain", "Eq. 6\nweighted", "Eq. 6 w.\n(true th, a)", "ML\nno nugget", "ML\nnugget"]
     for ax, (p, arr) in zip(np.atleast_1d(axes), results.items(), strict=True):
         cols = [arr[np.isfinite(arr[:, j]), j] for j in range(arr.shape[1])]
         ax.boxplot(cols, tick_labels=labels, showmeans=True)
-        ax.axhline(BETA, color="tab:red", ls="--", lw=1, label="true beta = 10 m")
+        ax.axhline(BETA, color=OKABE_ITO["vermillion"], ls="--", lw=1, label="true beta = 10 m")
         ax.set_yscale("log")
         ax.set_title(f"{p:.0%} of the grid (k = {round(p * N_SIDE**2)}), {arr.shape[0]} fields")
         ax.grid(axis="y", alpha=0.3)
     np.atleast_1d(axes)[0].set_ylabel("beta estimate [m]")
     np.atleast_1d(axes)[0].legend(loc="upper left")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    write_figure(path, fig, dpi=120)
 
 
 def main() -> None:
@@ -206,7 +204,7 @@ def main() -> None:
             "",
         ]
     )
-    Path(args.out).write_text(md)
+    write_text(args.out, md)
     figure(results, Path(args.figure))
     print(md)
     print(f"wrote {args.out} and {args.figure}")

@@ -31,6 +31,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
+from baselines.results import write_text  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -206,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.out == "-":
         print(md)
     else:
-        Path(a.out).write_text(md)
+        write_text(a.out, md)
         print(md)
         print(f"wrote {a.out}", file=sys.stderr)
     return 0

@@ -92,7 +92,9 @@ def main() -> None:
             kept[at[0]] = (heading, new)
         else:
             kept.append((heading, new))
-    out.write_text("\n".join(parts + [text for _, text in kept]))
+    from baselines.results import write_text
+
+    write_text(out, "\n".join(parts + [text for _, text in kept]))
     print(f"wrote {out}")
 
 

@@ -1,9 +1,9 @@
 """The paper's figures from the data of :mod:`paper.experiments` (matplotlib's object API on the Agg canvas).
 
-Print-size figures (3.4 in one column, 7 in two columns, 8-9 pt text), colour-blind-safe colours: viridis for the
-SNR, cividis for the prediction variance, black / light grey for the zero-one map, the Okabe-Ito palette with
-distinct line styles and markers for the curves. Every colour bar has a label with its unit and every marker is in
-a legend. :func:`save` writes a PNG (200 dpi) and a vector PDF beside it, atomically.
+Print-size figures (3.4 in one column, 7 in two columns, 8-9 pt text) in the style of :mod:`baselines.style`
+(viridis for the SNR, cividis for the prediction variance, the Okabe-Ito palette with distinct line styles and
+markers for the curves), black / light grey for the zero-one map. Every colour bar has a label with its unit and
+every marker is in a legend. :func:`save` writes a PNG (200 dpi) and a vector PDF beside it, atomically.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import numpy as np
 from baselines.results import atomic_write
 from baselines.runner import EpisodeRecord, World
 from baselines.stats import mean_ci
+from baselines.style import BASE_STATION, COLORS, LINESTYLES, MARKERS, curve_style, figure
 from paper.experiments import Sensitivity
 
 __all__ = [
-    "COLORS",
     "RC",
     "fig2",
     "fig3",
@@ -34,10 +34,6 @@ __all__ = [
     "save",
 ]
 
-#: Okabe-Ito (black, orange, sky blue, bluish green, blue, vermillion, reddish purple).
-COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000")
-_STYLES = ("-", "--", "-.", ":")
-_MARKERS = ("o", "s", "^", "D", "v", "P")
 #: matplotlib settings of every figure (use with ``matplotlib.rc_context(RC)``).
 RC: Mapping[str, Any] = {
     "font.size": 8.5,
@@ -53,16 +49,6 @@ RC: Mapping[str, Any] = {
 ONE_COLUMN = 3.4
 TWO_COLUMNS = 7.0
 _CONNECTED_GREY = "0.85"
-_BS = "#CC79A7"  #: base station (reddish purple)
-
-
-def _figure(width: float, height: float) -> Any:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def save(fig: Any, folder: str | Path, name: str) -> list[Path]:
@@ -76,9 +62,9 @@ def save(fig: Any, folder: str | Path, name: str) -> list[Path]:
 
 def _band(ax: Any, t: np.ndarray, values: np.ndarray, i: int, label: str) -> None:
     est = mean_ci(values)
-    color, style = COLORS[i % len(COLORS)], _STYLES[i % len(_STYLES)]
-    ax.plot(t, est.mean, style, color=color, label=label)
-    ax.fill_between(t, est.low, est.high, color=color, alpha=0.25, linewidth=0)
+    style = curve_style(i)
+    ax.plot(t, est.mean, **style, label=label)
+    ax.fill_between(t, est.low, est.high, color=style["color"], alpha=0.25, linewidth=0)
 
 
 def _stack(records: Sequence[EpisodeRecord], key: str) -> np.ndarray:
@@ -100,7 +86,14 @@ def _frame(ax: Any, world: World) -> None:
 
 def _base_station(ax: Any, world: World) -> Any:
     return ax.plot(
-        *world.base_station, "^", color=_BS, mec="k", markersize=9, clip_on=False, zorder=5, label="base station"
+        *world.base_station,
+        "^",
+        color=BASE_STATION,
+        mec="k",
+        markersize=9,
+        clip_on=False,
+        zorder=5,
+        label="base station",
     )[0]
 
 
@@ -140,11 +133,11 @@ _PARAM_LABELS = {
 
 def fig2(s: Sensitivity) -> Any:
     """ANMSE (left) and ANMSE / ANMSE(exact) (right) against the % error in each parameter, bands: 95 % CIs."""
-    fig = _figure(TWO_COLUMNS, 3.2)
+    fig = figure(TWO_COLUMNS, 3.2)
     ax_abs, ax_rel = fig.subplots(1, 2)
     e = s.errors
     for i, p in enumerate(s.params):
-        color, style, marker = COLORS[i], _STYLES[i], _MARKERS[i]
+        color, style, marker = COLORS[i], LINESTYLES[i], MARKERS[i]
         for ax, est in ((ax_abs, s.curve(p)), (ax_rel, s.ratio(p))):
             ax.plot(e, est.mean, style, marker=marker, markersize=3.5, color=color, label=_PARAM_LABELS[p])
             ax.fill_between(e, est.low, est.high, color=color, alpha=0.25, linewidth=0)
@@ -172,7 +165,7 @@ def fig3(world: World, seed: int, disc_radius: float) -> Any:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle
 
-    fig = _figure(ONE_COLUMN + 0.6, ONE_COLUMN + 0.9)
+    fig = figure(ONE_COLUMN + 0.6, ONE_COLUMN + 0.9)
     ax = fig.add_subplot()
     _zero_one(ax, world)
     ax.add_patch(Circle(world.base_station, disc_radius, fill=False, edgecolor="#56B4E9", linestyle="--", lw=1.2))
@@ -210,7 +203,7 @@ def fig4(record: EpisodeRecord, label: str) -> Any:
 
     world = record.world
     assert world is not None
-    fig = _figure(ONE_COLUMN + 0.9, ONE_COLUMN + 1.1)
+    fig = figure(ONE_COLUMN + 0.9, ONE_COLUMN + 1.1)
     ax = fig.add_subplot()
     im = ax.imshow(world.truth_snr_db, origin="lower", extent=_extent(world), cmap="viridis", interpolation="nearest")
     prior = world.prior_measurements
@@ -235,7 +228,7 @@ def fig6(states: Mapping[int, Mapping[str, Any]], world: World, times: Sequence[
     """2 x 2 snapshots of the prediction error variance sigma^2(q) [dB^2] (one colour scale), path so far."""
     from matplotlib.lines import Line2D
 
-    fig = _figure(TWO_COLUMNS * 0.85, TWO_COLUMNS * 0.85 * 0.92)
+    fig = figure(TWO_COLUMNS * 0.85, TWO_COLUMNS * 0.85 * 0.92)
     axes = fig.subplots(2, 2, sharex=True, sharey=True).ravel()
     var = {t: np.asarray(states[t]["std_db"], dtype=np.float64) ** 2 for t in times}
     vmax = max(float(v.max()) for v in var.values())
@@ -262,7 +255,7 @@ def fig6(states: Mapping[int, Mapping[str, Any]], world: World, times: Sequence[
         Line2D([], [], marker=".", color="white", mec="0.4", ls="none", markersize=7, label="prior measurement"),
         Line2D([], [], color="#E69F00", label="robot path (J_chnl)"),
         Line2D([], [], marker="o", mfc="#E69F00", mec="k", ls="none", markersize=6, label="robot at t"),
-        Line2D([], [], marker="^", color=_BS, mec="k", ls="none", markersize=8, label="base station"),
+        Line2D([], [], marker="^", color=BASE_STATION, mec="k", ls="none", markersize=8, label="base station"),
     ]
     legend = fig.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=7, facecolor="0.8")
     legend.get_frame().set_edgecolor("k")
@@ -274,7 +267,7 @@ def fig6(states: Mapping[int, Mapping[str, Any]], world: World, times: Sequence[
 
 def fig5(groups: Mapping[str, Sequence[EpisodeRecord]], labels: Mapping[str, str]) -> Any:
     """ANMSE (the paper's, from the predictor's variance) and the realised ANMSE against time, bands: 95 % CIs."""
-    fig = _figure(TWO_COLUMNS, 2.9)
+    fig = figure(TWO_COLUMNS, 2.9)
     ax_var, ax_real = fig.subplots(1, 2, sharex=True)
     for i, (policy, recs) in enumerate(groups.items()):
         label = f"{labels.get(policy, policy)} (n = {len(recs)})"
@@ -295,7 +288,7 @@ def fig5(groups: Mapping[str, Sequence[EpisodeRecord]], labels: Mapping[str, str
 
 def fig8(groups: Mapping[str, Sequence[EpisodeRecord]], labels: Mapping[str, str]) -> Any:
     """tr E{P(t|t)} at the base station and the packet delivery probability against time, bands: 95 % CIs."""
-    fig = _figure(TWO_COLUMNS, 2.8)
+    fig = figure(TWO_COLUMNS, 2.8)
     ax_p, ax_r = fig.subplots(1, 2, sharex=True)
     for i, (policy, recs) in enumerate(groups.items()):
         label = f"{labels.get(policy, policy)} (n = {len(recs)})"
@@ -345,7 +338,7 @@ def fig7(records: Mapping[str, EpisodeRecord], titles: Mapping[str, str]) -> Any
     from matplotlib.lines import Line2D
 
     n = len(records)
-    fig = _figure(TWO_COLUMNS if n > 1 else ONE_COLUMN + 0.6, 3.5 if n > 2 else 4.1)
+    fig = figure(TWO_COLUMNS if n > 1 else ONE_COLUMN + 0.6, 3.5 if n > 2 else 4.1)
     axes = np.atleast_1d(fig.subplots(1, n, sharey=True)).ravel()
     world = None
     for ax, (key, rec) in zip(axes, records.items(), strict=True):
@@ -370,7 +363,7 @@ def fig7(records: Mapping[str, EpisodeRecord], titles: Mapping[str, str]) -> Any
         *_marker_handles(COLORS[0], "o", "robot"),
         Line2D([], [], color="#E69F00", label="true target path"),
         *_marker_handles("#E69F00", "s", "target"),
-        Line2D([], [], marker="^", color=_BS, mec="k", ls="none", markersize=8, label="base station"),
+        Line2D([], [], marker="^", color=BASE_STATION, mec="k", ls="none", markersize=8, label="base station"),
         *_connectivity_handles(world),
     ]
     legend = fig.legend(handles=handles, loc="outside lower center", ncols=5, fontsize=7, facecolor="0.7")
@@ -381,7 +374,7 @@ def fig7(records: Mapping[str, EpisodeRecord], titles: Mapping[str, str]) -> Any
 def fig9(records: Mapping[str, EpisodeRecord], labels: Mapping[str, str]) -> Any:
     """tr I_x(t) (the realised information innovation, log scale) for one run, one panel per policy; the dropped
     packets (tr I_x = 0) as ticks on the time axis."""
-    fig = _figure(TWO_COLUMNS, 3.8)
+    fig = figure(TWO_COLUMNS, 3.8)
     axes = np.atleast_1d(fig.subplots(len(records), 1, sharex=True, sharey=True)).ravel()
     for i, (ax, (policy, rec)) in enumerate(zip(axes, records.items(), strict=True)):
         t = np.arange(1, rec.n_steps + 1)
@@ -418,7 +411,7 @@ def fig9(records: Mapping[str, EpisodeRecord], labels: Mapping[str, str]) -> Any
 
 def fig_beyond(learning: Mapping[str, Sequence[EpisodeRecord]], tracking: Mapping[str, Sequence[EpisodeRecord]]) -> Any:
     """The same planners with estimated parameters: realised ANMSE (J_chnl) and tr P (J_tgt) against time."""
-    fig = _figure(TWO_COLUMNS, 2.9)
+    fig = figure(TWO_COLUMNS, 2.9)
     ax_a, ax_p = fig.subplots(1, 2, sharex=True)
     for i, (variant, recs) in enumerate(learning.items()):
         values = _stack(recs, "anmse_realized")

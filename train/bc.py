@@ -244,7 +244,8 @@ def run(
     from tqdm import tqdm
 
     from baselines.policies import make_policy
-    from train.callbacks import atomic_write_text, save_agent
+    from baselines.results import write_text
+    from train.callbacks import save_agent
     from train.ppo import build_env, make_model, residual_kwargs
 
     if residual_kwargs(cfg) is not None:
@@ -306,7 +307,7 @@ def run(
         "history": history,
     }
     save_agent(out, model, vecnormalize, None, {"bc_samples": len(data)})
-    atomic_write_text(out / "bc.json", json.dumps(summary, indent=1))
+    write_text(out / "bc.json", json.dumps(summary, indent=1))
     split = f"collect {timing['collect_s']:.0f} s, fit {timing['fit_s']:.0f} s"
     log(f"done: {out / 'model.zip'} ({len(data)} samples, {split})")
     return summary

@@ -9,8 +9,7 @@ holds a model trained on every step it counts, and ``num_timesteps`` is a whole 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
+import pickle
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,6 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from baselines.residual import AGENT_FILE, Residual
+from baselines.results import atomic_write, write_text
 
 __all__ = [
     "CheckpointCallback",
@@ -29,34 +29,8 @@ __all__ = [
     "TimedVecEnv",
     "TimingCallback",
     "ValidationCallback",
-    "atomic_write_text",
     "save_agent",
 ]
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Writes ``text`` to ``path`` through a temporary file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _atomic_save(path: Path, save: Callable[[str], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        save(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_agent(
@@ -68,16 +42,13 @@ def save_agent(
 ) -> None:
     """``model.zip``, ``vecnormalize.pkl`` (if any), ``agent.json`` (residual spec, algorithm) and ``progress.json``
     (``num_timesteps`` and ``extra``), each atomically; ``progress.json`` last (it marks a complete save)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    _atomic_save(folder / "model.zip", lambda tmp: model.save(tmp))
-    if os.path.exists(folder / "model.zip.zip"):  # pragma: no cover - SB3 appends .zip only without a suffix
-        os.remove(folder / "model.zip.zip")
+    atomic_write(folder / "model.zip", model.save)  # SB3 writes its zip to an open binary file as to a path
     if vecnormalize is not None:
-        _atomic_save(folder / "vecnormalize.pkl", vecnormalize.save)
+        atomic_write(folder / "vecnormalize.pkl", lambda f: pickle.dump(vecnormalize, f))  # = VecNormalize.save
     agent = {"residual": None if residual is None else residual.to_dict(), "algo": type(model).__name__.lower()}
-    atomic_write_text(folder / AGENT_FILE, json.dumps(agent))
+    write_text(folder / AGENT_FILE, json.dumps(agent))
     progress = {"num_timesteps": int(model.num_timesteps), **(extra or {})}
-    atomic_write_text(folder / "progress.json", json.dumps(progress, indent=2))
+    write_text(folder / "progress.json", json.dumps(progress, indent=2))
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -324,7 +295,7 @@ class ValidationCallback(BaseCallback):
             if spec not in self.reference:
                 chunk = Chunk(self.env_id, spec, tuple(self.seeds), self.scenario, self.overrides)
                 self.reference[spec] = np.array([getattr(r, self.metric) for r in run_chunk(chunk)])
-        atomic_write_text(
+        write_text(
             cache,
             json.dumps({"key": key, "seeds": self.seeds, "values": {k: v.tolist() for k, v in self.reference.items()}}),
         )
@@ -376,7 +347,7 @@ class ValidationCallback(BaseCallback):
         if self.sense * row[self.metric] < self.sense * self.best or not np.isfinite(self.best):
             self.best = row[self.metric]
             save_agent(self.out / "best", self.model, self.vecnormalize, self.residual, {self.metric: self.best})
-        atomic_write_text(self.out / "validation.json", json.dumps(self.history, indent=1))
+        write_text(self.out / "validation.json", json.dumps(self.history, indent=1))
         if self.timing is not None:
             self.timing.phases["validation"] += time.perf_counter() - t0
         return row

@@ -239,6 +239,7 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from baselines.results import write_text
     from baselines.runner import EVAL_SEED0
     from train.callbacks import (
         CheckpointCallback,
@@ -246,7 +247,6 @@ def train(
         ProgressBarCallback,
         TimingCallback,
         ValidationCallback,
-        atomic_write_text,
         save_agent,
     )
 
@@ -328,8 +328,8 @@ def train(
         "command": " ".join(sys.argv),
         "validation": validation.history if validation is not None else [],
     }
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
-    atomic_write_text(out / "throughput.json", json.dumps(split, indent=2))
+    write_text(out / "summary.json", json.dumps(summary, indent=2))
+    write_text(out / "throughput.json", json.dumps(split, indent=2))
     venv.close()
     log(f"done: {model.num_timesteps} steps in {wall:.0f} s; time split {json.dumps(_rounded(split))}")
     return summary

@@ -35,6 +35,7 @@ from typing import Any
 
 import yaml
 
+from baselines.results import write_text
 from train.config import ConfigError, TrainConfig, load_config, parse_config, with_overrides
 
 __all__ = [
@@ -115,7 +116,7 @@ def _trial(params: dict[str, Any], settings: Mapping[str, Any]) -> None:
     data = with_overrides(settings["config"], {**params, "train.progress_bar": False, "train.out": None})
     data.pop("sweep", None)
     path = trial / "config.yaml"
-    _write_text(path, yaml.safe_dump(data, sort_keys=False))
+    write_text(path, yaml.safe_dump(data, sort_keys=False))
     cfg = load_config(path)
     restored = tune.get_checkpoint()
     if restored is not None:
@@ -186,12 +187,6 @@ def _eval_workers(settings: Mapping[str, Any]) -> int:
     if int(settings["eval_episodes"]) < EVAL_POOL_EPISODES:
         return 1
     return max(1, int(settings["cpus_per_trial"]))
-
-
-def _write_text(path: Path, text: str) -> None:
-    from baselines.results import atomic_write
-
-    atomic_write(path, lambda f: f.write(text.encode()))
 
 
 def _trial_dirname(trial: Any) -> str:
@@ -283,7 +278,7 @@ def run_sweep(sweep: Sweep, verbose: int = 1) -> list[dict[str, Any]]:
     if sweep.resume:
         tuner = tune.Tuner.restore(str(folder), trainable, resume_errored=True)
     else:
-        _write_text(folder / "sweep.json", json.dumps(settings, indent=2) + "\n")
+        write_text(folder / "sweep.json", json.dumps(settings, indent=2) + "\n")
         searcher = BasicVariantGenerator(constant_grid_search=True, random_state=settings["search_seed"])
         tuner = tune.Tuner(
             trainable,
@@ -430,7 +425,7 @@ def write_summary(folder: Path, trials: Sequence[Mapping[str, Any]], settings: M
     if summary:
         written.append(write_csv(folder / "summary.csv", list(summary[0]), summary))
     text = format_markdown(summary, settings)
-    _write_text(folder / "summary.md", text)
+    write_text(folder / "summary.md", text)
     written.append(folder / "summary.md")
     written.append(write_figure(folder / "sweep.png", _plot(trials, summary)))
     print(text, end="")
