@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 
+from baselines.results import write_text
 from tests import golden
 
 
@@ -22,12 +21,7 @@ def main() -> int:
             "steps": golden.STEPS,
             "rollouts": now,
         }
-        # Atomic: a temporary file in the same directory, then a rename.
-        fd, tmp = tempfile.mkstemp(dir=golden.PATH.parent, suffix=".json")
-        with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, indent=2, sort_keys=True)
-            f.write("\n")
-        os.replace(tmp, golden.PATH)
+        write_text(golden.PATH, json.dumps(doc, indent=2, sort_keys=True) + "\n")  # atomically
         print(f"blessed {len(now)} rollouts into {golden.PATH}")
         return 0
     stored = golden.load()["rollouts"]
