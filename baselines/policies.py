@@ -16,9 +16,15 @@ and works on a single env (one observation, one action) and on the native vector
 | ``lawnmower`` | a boustrophedon sweep of the workspace whose path length matches the episode's (deterministic) |
 | ``nonmyopic`` | receding-horizon beam search; ``horizon`` (6), ``beam_width`` (8), ``objective``, ``gamma`` |
 | ``sb3:[algo:]path.zip`` | an SB3 checkpoint (algo: ``agent.json``'s, else ``ppo``), ``vecnormalize.pkl`` if present |
-|  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`) |
-| ``agent`` | the committed agent of the env and preset, ``train/agents/<Env>-v0_<preset>/model.zip`` (an ``sb3:`` |
-|  | spec once the preset is known: :func:`committed_agent`; ``baselines.evaluate`` resolves it per scenario) |
+|  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`); |
+|  | ``sb3:RUN_DIR``, a ``train.ppo`` run folder: its ``model.zip``, else its last ``checkpoint/model.zip`` |
+| ``agent`` | the committed agent of the env and preset, ``train/agents/<Env>-v0_<preset>/`` (written by |
+|  | ``python -m train.export``; an ``sb3:`` spec once the preset is known: :func:`committed_agent`; |
+|  | ``baselines.evaluate`` resolves it per scenario) |
+
+Loading an SB3 checkpoint needs the ``train`` extra (torch, stable-baselines3, sb3-contrib) and, for the agents
+of ``train/``, a checkout (their policy class lives in ``train.policies``): without them the spec fails at once
+with one :class:`~baselines.backends.MissingExtraError` saying so (:func:`require_sb3`).
 
 The planner policies are bound to their env: they read the robot's belief in Rust
 (``env.unwrapped.planner_action`` / ``venv.planner_actions``), never the observation, so they do not depend on
@@ -31,7 +37,11 @@ from __future__ import annotations
 import abc
 import ast
 import copy
+import importlib
+import json
 import pickle
+import sys
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +49,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.residual import PLANNER_KEY, Residual, read_agent_algo, read_agent_file
+from baselines.backends import MissingExtraError
+from baselines.residual import AGENT_FILE, PLANNER_KEY, Residual, read_agent_algo, read_agent_file
 
 __all__ = [
     "NONMYOPIC_DEFAULTS",
@@ -51,10 +62,13 @@ __all__ = [
     "PolicySpec",
     "RandomPolicy",
     "SB3Policy",
+    "agent_name",
+    "checkpoint_policy_module",
     "committed_agent",
     "make_policy",
     "parse_policy",
     "parse_value",
+    "require_sb3",
     "split_policy_list",
 ]
 
@@ -209,26 +223,91 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
         options["gamma"] = float(gamma)
     if name == "sb3":
         options["path"] = str(_checkpoint_path(options.get("path", "")))
+        require_sb3(options["path"])
         algo = options.get("algo")
         if algo is not None and algo not in _sb3_algos():
             raise ValueError(f"unknown sb3 algorithm {algo!r}; valid: {', '.join(_sb3_algos())}")
     return PolicySpec(name, options, label)
 
 
-def committed_agent(env_id: str, preset: str, agents_dir: str | Path = AGENTS_DIR) -> PolicySpec:
+def agent_name(env_id: str, preset: str) -> str:
+    """The folder of the committed agent of ``env_id`` on ``preset`` in ``train/agents``: ``<Env>-v0_<preset>``."""
+    return f"{env_id.split('/')[-1]}_{preset}"
+
+
+def committed_agent(env_id: str, preset: str, agents_dir: str | Path | None = None) -> PolicySpec:
     """The ``agent`` policy of ``env_id`` on ``preset``: the ``sb3:`` spec of its committed agent, labelled ``agent``.
 
+    The folder (in ``agents_dir``, default :data:`AGENTS_DIR`) is one ``python -m train.export`` wrote: its
+    ``agent.json`` names the algorithm, env and preset.
+
     Raises:
-        FileNotFoundError: no agent is committed for that env and preset (the message lists those that are).
+        FileNotFoundError: no agent is committed for that env and preset (the message lists those that are), or
+            this install has no ``train/agents`` (the agents live in a checkout).
+        ValueError: the folder's ``agent.json`` was not written by ``train.export`` or is of another env or preset.
+        MissingExtraError: the ``train`` extra (or the checkout's ``train`` package) is missing.
     """
-    folder = Path(agents_dir) / f"{env_id.split('/')[-1]}_{preset}"
+    agents_dir = Path(AGENTS_DIR if agents_dir is None else agents_dir)
+    if not agents_dir.is_dir():
+        raise FileNotFoundError(
+            f"the committed agents live in train/agents of a checkout of commaware, and this one has none "
+            f"({agents_dir} missing): {_TRAIN_EXTRA}"
+        )
+    folder = agents_dir / agent_name(env_id, preset)
     if not (folder / "model.zip").is_file():
-        have = sorted(p.name for p in Path(agents_dir).glob("*") if (p / "model.zip").is_file())
+        have = sorted(p.name for p in agents_dir.glob("*") if (p / "model.zip").is_file())
         raise FileNotFoundError(
             f"no committed agent for {env_id} on {preset!r} ({folder / 'model.zip'} missing); committed: "
             f"{', '.join(have) or 'none'}"
         )
-    return PolicySpec("sb3", {"path": str(folder / "model.zip"), "algo": "ppo"}, "agent")
+    agent = json.loads((folder / AGENT_FILE).read_text()) if (folder / AGENT_FILE).is_file() else {}
+    missing = sorted({"algo", "env_id", "preset"} - set(agent))
+    if missing:
+        raise ValueError(
+            f"{folder / AGENT_FILE} lacks {', '.join(missing)}: not an agent folder of train.export "
+            f"(re-export it: python -m train.export {folder})"
+        )
+    if (agent["env_id"], agent["preset"]) != (env_id, preset):
+        raise ValueError(f"{folder / AGENT_FILE} is the agent of {agent['env_id']} on {agent['preset']!r}")
+    require_sb3(folder / "model.zip")
+    return PolicySpec("sb3", {"path": str(folder / "model.zip")}, "agent")
+
+
+#: How to get what loading an SB3 checkpoint needs.
+_TRAIN_EXTRA = (
+    "clone the repository, run `make setup-train` there (or `pip install -e '.[train]'`) and run from its root"
+)
+
+
+def checkpoint_policy_module(path: str | Path) -> str | None:
+    """The module of the policy class pickled in the SB3 checkpoint ``path`` (``train.policies`` for the agents of
+    ``train/``), or None if the file is not such a checkpoint (SB3 names that problem when it loads it)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+        return str(data["policy_class"]["__module__"])
+    except (OSError, KeyError, TypeError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def require_sb3(path: str | Path) -> None:
+    """Checks that the SB3 checkpoint ``path`` can be loaded here: torch, stable-baselines3 and the module of its
+    policy class import.
+
+    Raises:
+        MissingExtraError: (an ImportError) one message: what cannot be imported, that the ``train`` extra and
+            (for a policy class of ``train/``) a checkout are needed, and how to get them.
+    """
+    module = checkpoint_policy_module(path)
+    for name in ("torch", "stable_baselines3", *([module] if module else [])):
+        try:
+            importlib.import_module(name)
+        except ImportError as e:
+            where = f"; its policy class is {module}'s" if module else ""
+            raise MissingExtraError(
+                f"loading the SB3 checkpoint {path} needs the `train` extra and a checkout of commaware{where}: "
+                f"{_TRAIN_EXTRA} (cannot import {e.name or name})"
+            ) from None
 
 
 def _label(name: str, options: Mapping[str, Any]) -> str:
@@ -239,15 +318,43 @@ def _label(name: str, options: Mapping[str, Any]) -> str:
 
 
 def _checkpoint_path(path: str) -> Path:
-    """The checkpoint file (``path``, or ``path + ".zip"`` as SB3 accepts)."""
+    """The checkpoint file: ``path``, ``path + ".zip"`` (as SB3 accepts), or the model of a ``train.ppo`` run folder:
+    its ``model.zip``, else (a run stopped before its end) its last checkpoint, ``checkpoint/model.zip`` (said on
+    stderr). A missing ``RUN/model.zip`` whose run has a checkpoint names the checkpoint."""
     if not path:
-        raise ValueError("invalid policy 'sb3': expected sb3:<path.zip> or sb3:<algo>:<path.zip>")
+        raise ValueError("invalid policy 'sb3': expected sb3:<path.zip>, sb3:<algo>:<path.zip> or sb3:<run folder>")
     p = Path(path)
+    checkpoint = (p if p.is_dir() else p.parent) / "checkpoint" / "model.zip"
+    if p.is_dir():
+        if (p / "model.zip").is_file():
+            return p / "model.zip"
+        if checkpoint.is_file():
+            print(
+                f"note: sb3:{path}: the run has no final model.zip (it stopped before its end); using its last "
+                f"checkpoint {checkpoint} ({_steps(checkpoint)})",
+                file=sys.stderr,
+            )
+            return checkpoint
+        raise FileNotFoundError(
+            f"sb3 checkpoint not found: the folder {path} has no model.zip nor checkpoint/model.zip"
+        )
     if p.is_file():
         return p
     if p.suffix != ".zip" and p.with_name(p.name + ".zip").is_file():
         return p.with_name(p.name + ".zip")
+    if p.name == "model.zip" and checkpoint.is_file():
+        raise FileNotFoundError(
+            f"sb3 checkpoint not found: {path}; the run in {p.parent} stopped before its end, its last checkpoint is "
+            f"{checkpoint} ({_steps(checkpoint)}): evaluate that (sb3:{checkpoint}, or sb3:{p.parent}, the run "
+            f"folder), or finish the run first (python -m train.ppo ... --out {p.parent} --resume)"
+        )
     raise FileNotFoundError(f"sb3 checkpoint not found: {path}")
+
+
+def _steps(checkpoint: Path) -> str:
+    progress = checkpoint.with_name("progress.json")
+    steps = json.loads(progress.read_text()).get("num_timesteps") if progress.is_file() else None
+    return f"{steps:,} steps" if isinstance(steps, int) else "steps unknown"
 
 
 def _bind(env: Any) -> tuple[Any, bool]:
@@ -526,6 +633,7 @@ class SB3Policy(Policy):
                 self.vecnormalize = _eval_copy(vecnormalize)
         else:
             path = _checkpoint_path(str(path))
+            require_sb3(path)
             recorded = read_agent_algo(path)
             if algo is not None and recorded is not None and algo != recorded:
                 raise ValueError(f"sb3 checkpoint {path}: its agent.json names algo {recorded!r}, the spec {algo!r}")

@@ -8,6 +8,7 @@ holds a model trained on every step it counts, and ``num_timesteps`` is a whole 
 
 from __future__ import annotations
 
+import copy
 import json
 import pickle
 import time
@@ -183,7 +184,11 @@ class EpisodeStatsCallback(BaseCallback):
 
 class CheckpointCallback(BaseCallback):
     """Saves ``out/checkpoint/`` (see :func:`save_agent`) every ``freq`` steps, at a rollout start; then calls
-    ``on_save(folder, progress)`` if given (``train.sweep`` reports the checkpoint to Ray Tune there)."""
+    ``on_save(folder, progress)`` if given (``train.sweep`` reports the checkpoint to Tune there).
+
+    :meth:`save_interrupted` (after Ctrl-C) saves the state at the start of the interrupted rollout: the policy
+    does not change while a rollout is collected, so that is a checkpoint like the others (whole rollouts, the
+    VecNormalize statistics of that moment)."""
 
     def __init__(
         self,
@@ -204,23 +209,43 @@ class CheckpointCallback(BaseCallback):
         self.extra = extra
         self.on_save = on_save
         self._last = 0
+        self._rollout_start: int | None = None  # steps at the start of the rollout being collected, None in an update
+        self._stats: Any = None
 
     def _on_training_start(self) -> None:
         self._last = self.model.num_timesteps
 
     def _on_rollout_start(self) -> None:
+        self._rollout_start = int(self.model.num_timesteps)
+        if self.vecnormalize is not None:
+            stats = vars(self.vecnormalize)  # obs_rms only with norm_obs
+            self._stats = {k: copy.deepcopy(stats[k]) for k in ("obs_rms", "ret_rms") if k in stats}
         if self.freq > 0 and self.model.num_timesteps - self._last >= self.freq:
             self.save()
 
-    def save(self) -> None:
+    def _on_rollout_end(self) -> None:
+        self._rollout_start = None  # the PPO update follows: the policy changes
+
+    def save(self, report: bool = True) -> None:
         t0 = time.perf_counter()
         extra = self.extra() if self.extra else None
         save_agent(self.folder, self.model, self.vecnormalize, self.residual, extra)
         self._last = self.model.num_timesteps
-        if self.on_save is not None:
+        if report and self.on_save is not None:
             self.on_save(self.folder, {"num_timesteps": int(self.model.num_timesteps), **(extra or {})})
         if self.timing is not None:
             self.timing.phases["checkpoint"] += time.perf_counter() - t0
+
+    def save_interrupted(self) -> bool:
+        """Saves the state at the start of the interrupted rollout if it is newer than the last checkpoint;
+        False (nothing saved) when the interruption came during a PPO update or before the first rollout."""
+        if self.model is None or self._rollout_start is None or self._rollout_start <= self._last:
+            return False
+        self.model.num_timesteps = self._rollout_start
+        if self.vecnormalize is not None and self._stats is not None:
+            vars(self.vecnormalize).update(self._stats)
+        self.save(report=False)
+        return True
 
     def _on_step(self) -> bool:
         return True
@@ -384,6 +409,10 @@ class ProgressBarCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Closes the bar (the end of training, or Ctrl-C: the next line starts on a new line)."""
         if self.bar is not None:
             self.bar.close()
             self.bar = None

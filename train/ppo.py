@@ -8,29 +8,56 @@ as ``vecnormalize.pkl``), the residual-over-a-planner wrapper when ``env_wrapper
 VecNormalize, ``agent.json``, ``progress.json``; each written atomically), a paired validation against the
 baselines on training-range seeds (``DIR/validation.json``, ``eval/*`` in TensorBoard), a progress bar, and
 the time split (``DIR/throughput.json``). The final agent is ``DIR/model.zip`` (+ ``vecnormalize.pkl``,
-``agent.json``): evaluate it with ``python -m baselines.evaluate --policies sb3:DIR/model.zip,...``.
+``agent.json``): evaluate it with ``python -m baselines.evaluate --policies sb3:DIR,...`` (the run folder: its
+``model.zip``, or the last checkpoint of a run stopped before its end) and commit it with ``python -m
+train.export DIR`` (:mod:`train.export`).
 
 ``--resume`` continues from ``DIR/checkpoint`` and ends at the same total number of steps as an uninterrupted
-run (the total is rounded up to whole rollouts, n_steps x n_envs). ``train.init_from: PATH/model.zip`` starts a
-new run from that model's policy weights (and ``vecnormalize.pkl`` beside it), e.g. a behaviour-cloned actor
-of ``train.bc``.
+run (the total is rounded up to whole rollouts, n_steps x n_envs). Ctrl-C stops a run: the state at the start of
+the rollout it interrupted is saved as the checkpoint (unless a PPO update was under way: then the last checkpoint
+stands), and one line names the checkpoint and the ``--resume`` command (exit status 130). One run at a time
+writes into ``DIR``: ``DIR/train.lock`` holds the owner's pid (a lock the kernel drops when its process dies, so
+the lock of a killed run is taken over, with a note), and a second run into the same folder is refused.
+
+``train.init_from: PATH/model.zip`` starts a new run from that model's policy weights (and ``vecnormalize.pkl``
+beside it), e.g. a behaviour-cloned actor of ``train.bc``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import datetime
 import importlib
 import json
+import os
+import shlex
 import shutil
+import signal
+import socket
 import sys
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 from train.config import PPO_KEYS, ConfigError, TrainConfig, load_config
 
-__all__ = ["algo_class", "build_env", "main", "make_model", "ppo_kwargs", "train"]
+__all__ = [
+    "LOCK_FILE",
+    "RunLocked",
+    "TrainingInterrupted",
+    "algo_class",
+    "build_env",
+    "main",
+    "make_model",
+    "normalize_kwargs",
+    "ppo_kwargs",
+    "residual_kwargs",
+    "run_lock",
+    "train",
+]
 
 RESIDUAL_WRAPPER = "train.wrappers.PlannerResidual"
 
@@ -73,7 +100,8 @@ def ppo_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     return out
 
 
-def _normalize_kwargs(cfg: TrainConfig) -> dict[str, Any] | None:
+def normalize_kwargs(cfg: TrainConfig) -> dict[str, Any] | None:
+    """The ``VecNormalize`` keyword arguments of the config's ``normalize``, or None (no normalisation)."""
     value = cfg.hyperparams.get("normalize", False)
     if isinstance(value, str):
         try:
@@ -142,7 +170,7 @@ def build_env(cfg: TrainConfig, seed: int, normalize_path: Path | None = None):
         residual_wrapper.twin = venv if twin else None
         venv = residual_wrapper
     venv = VecMonitor(venv)
-    norm = _normalize_kwargs(cfg)
+    norm = normalize_kwargs(cfg)
     if norm is not None:
         if normalize_path is not None and normalize_path.is_file():
             venv = VecNormalize.load(str(normalize_path), venv)
@@ -224,6 +252,95 @@ def _rollout(cfg: TrainConfig) -> int:
     return int(cfg.hyperparams.get("n_steps", 2048)) * int(cfg.hyperparams["n_envs"])
 
 
+#: The lock file of a run folder (see :func:`run_lock`).
+LOCK_FILE = "train.lock"
+
+
+class RunLocked(RuntimeError):
+    """Another live process is training into the same folder (the message names it)."""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped :func:`train`; ``checkpoint`` is the folder to ``--resume`` from (None: none yet) and
+    ``num_timesteps`` its steps."""
+
+    def __init__(self, checkpoint: Path | None, num_timesteps: int):
+        super().__init__(checkpoint, num_timesteps)
+        self.checkpoint = checkpoint
+        self.num_timesteps = num_timesteps
+
+
+@contextlib.contextmanager
+def run_lock(out: Path, log: Callable[[str], None] = print) -> Iterator[Path]:
+    """Holds ``out/train.lock`` while a run writes into ``out``: an ``flock`` (the kernel releases it when the
+    process ends, however it ends) on a file holding the owner's pid, host and start time.
+
+    A lock file whose lock is free but which still names a process is the lock of a run that died without
+    cleaning up: it is taken over, with a note through ``log``. The file is emptied at the end.
+
+    Raises:
+        RunLocked: another live process holds the lock (the message names its pid and how to proceed).
+    """
+    import fcntl
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / LOCK_FILE
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)  # not inherited by subprocesses (O_CLOEXEC)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = _lock_owner(path)
+            raise RunLocked(
+                f"{out} is in use by another training run ({owner}): two runs in one folder would overwrite each "
+                f"other's checkpoints; wait for it to end, stop it, or give another --out"
+            ) from None
+        previous = os.read(fd, 4096).decode(errors="replace").strip()
+        if previous:
+            log(f"note: took over the stale lock {path} of {_describe(previous)}, which is no longer running")
+        owner = {"pid": os.getpid(), "host": socket.gethostname(), "started": _now()}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, (json.dumps(owner) + "\n").encode(), 0)
+        try:
+            yield path
+        finally:
+            os.ftruncate(fd, 0)
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+
+
+def _describe(text: str) -> str:
+    try:
+        owner = json.loads(text)
+        return f"pid {owner['pid']} on {owner['host']}, started {owner['started']}"
+    except (ValueError, KeyError, TypeError):
+        return f"an unknown owner ({text[:80]!r})"
+
+
+def _lock_owner(path: Path) -> str:
+    try:
+        return _describe(path.read_text().strip())
+    except OSError:
+        return "an unknown owner"
+
+
+@contextlib.contextmanager
+def _no_sigint() -> Iterator[None]:
+    """A second Ctrl-C does not interrupt the save of the interrupted run (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def train(
     cfg: TrainConfig,
     out: Path,
@@ -231,10 +348,32 @@ def train(
     total_timesteps: int | None = None,
     log=print,
     on_checkpoint: Callable[[Path, dict[str, Any]], None] | None = None,
+    command: str | None = None,
 ) -> dict[str, Any]:
     """Trains (or resumes) the config's agent into ``out``; returns the run's summary (also ``summary.json``).
 
-    ``on_checkpoint(folder, progress)`` runs after each checkpoint is complete (the last one at the total)."""
+    ``on_checkpoint(folder, progress)`` runs after each checkpoint is complete (the last one at the total);
+    ``command`` is the command line recorded in the summary (default: ``sys.argv``).
+
+    Raises:
+        RunLocked: another run is writing into ``out`` (:func:`run_lock`).
+        TrainingInterrupted: Ctrl-C (a ``KeyboardInterrupt``), after the checkpoint is saved.
+    """
+    if resume and not (out / "checkpoint" / "progress.json").is_file():
+        raise FileNotFoundError(f"--resume: no checkpoint in {out / 'checkpoint'} (progress.json missing)")
+    with run_lock(out, log):
+        return _train(cfg, out, resume, total_timesteps, log, on_checkpoint, command)
+
+
+def _train(
+    cfg: TrainConfig,
+    out: Path,
+    resume: bool,
+    total_timesteps: int | None,
+    log: Callable[[str], None],
+    on_checkpoint: Callable[[Path, dict[str, Any]], None] | None,
+    command: str | None,
+) -> dict[str, Any]:
     import torch
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
@@ -257,10 +396,7 @@ def train(
     ckpt = out / "checkpoint"
     progress: dict[str, Any] = {}
     if resume:
-        if not (ckpt / "progress.json").is_file():
-            raise FileNotFoundError(f"--resume: no checkpoint in {ckpt} (progress.json missing)")
         progress = json.loads((ckpt / "progress.json").read_text())
-    out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(cfg.path, out / "config.yaml") if cfg.path.is_file() and not resume else None
     n_envs = int(cfg.hyperparams["n_envs"])
     resumes = int(progress.get("resumes", -1)) + 1 if resume else 0
@@ -299,19 +435,29 @@ def train(
             metric=eval_metric(cfg),
         )
         callbacks.append(validation)
-    if cfg.train["progress_bar"]:
-        callbacks.append(ProgressBarCallback(total))
+    bar = ProgressBarCallback(total) if cfg.train["progress_bar"] else None
+    if bar is not None:
+        callbacks.append(bar)
     remaining = total - int(model.num_timesteps)
     log(f"training {cfg.env_id} ({cfg.scenario or 'default'}) to {total} steps ({remaining} to go) -> {out}")
     t0 = time.perf_counter()
-    if remaining > 0:
-        model.learn(
-            remaining,
-            callback=CallbackList(callbacks),
-            reset_num_timesteps=not resume,
-            tb_log_name=cfg.train["algo"],
-            progress_bar=False,
-        )
+    try:
+        if remaining > 0:
+            model.learn(
+                remaining,
+                callback=CallbackList(callbacks),
+                reset_num_timesteps=not resume,
+                tb_log_name=cfg.train["algo"],
+                progress_bar=False,
+            )
+    except KeyboardInterrupt:
+        with _no_sigint():
+            if bar is not None:
+                bar.close()
+            checkpoint.save_interrupted()
+            venv.close()
+        saved = json.loads((ckpt / "progress.json").read_text()) if (ckpt / "progress.json").is_file() else None
+        raise TrainingInterrupted(ckpt if saved else None, int(saved["num_timesteps"]) if saved else 0) from None
     wall = time.perf_counter() - t0
     checkpoint.save()
     if validation is not None and remaining > 0:
@@ -325,7 +471,7 @@ def train(
         "total_timesteps": total,
         "wall_s": wall,
         "throughput": split,
-        "command": " ".join(sys.argv),
+        "command": command if command is not None else " ".join(sys.argv),
         "validation": validation.history if validation is not None else [],
     }
     write_text(out / "summary.json", json.dumps(summary, indent=2))
@@ -340,10 +486,22 @@ def _rounded(d: dict[str, float]) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m train.ppo", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m train.ppo",
+        description=__doc__.split("\n\n")[0],
+        epilog="A shorter run: --total-timesteps N (e.g. --total-timesteps 20000; the config's n_timesteps is the "
+        "default, and N is rounded up to whole rollouts, n_steps x n_envs). A run stopped with Ctrl-C keeps its "
+        "checkpoint and prints the --resume command; --resume --total-timesteps N also lengthens or shortens it.",
+    )
     parser.add_argument("--config", required=True, help="RL-Zoo YAML config (train/configs/*.yaml)")
     parser.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint")
-    parser.add_argument("--total-timesteps", type=int, default=None, help="override n_timesteps")
+    parser.add_argument(
+        "--total-timesteps",
+        type=int,
+        default=None,
+        metavar="N",
+        help="train N steps in all instead of the config's n_timesteps (to shorten a run)",
+    )
     parser.add_argument("--out", default=None, help="output folder (default: train.out or runs/train/<stem>)")
     args = parser.parse_args(argv)
     try:
@@ -352,11 +510,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = Path(args.out or cfg.train["out"] or Path("runs") / "train" / Path(args.config).stem)
+    command = "python -m train.ppo " + shlex.join(sys.argv[1:] if argv is None else argv)
+    log = lambda s: print(s, flush=True)  # noqa: E731
     try:
-        train(cfg, out, resume=args.resume, total_timesteps=args.total_timesteps, log=lambda s: print(s, flush=True))
-    except (ConfigError, FileNotFoundError) as e:
+        train(cfg, out, resume=args.resume, total_timesteps=args.total_timesteps, log=log, command=command)
+    except (ConfigError, FileNotFoundError, RunLocked) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except TrainingInterrupted as e:
+        again = ["python", "-m", "train.ppo", "--config", args.config, "--out", str(out)]
+        again += ["--total-timesteps", str(args.total_timesteps)] if args.total_timesteps is not None else []
+        if e.checkpoint is None:
+            print(f"interrupted: no checkpoint yet in {out}; start again with: {shlex.join(again)}", file=sys.stderr)
+        else:
+            print(
+                f"interrupted: the checkpoint {e.checkpoint} holds {e.num_timesteps:,} steps; resume with: "
+                f"{shlex.join([*again, '--resume'])}",
+                file=sys.stderr,
+            )
+        return 130
+    except KeyboardInterrupt:
+        print(f"interrupted before training started; nothing was written to {out}", file=sys.stderr)
+        return 130
     return 0
 
 
