@@ -44,8 +44,10 @@ def test_the_unaware_parking_spot_is_known_to_be_disconnected():
 def test_p_connect_decides_like_reception_on_every_revisited_cell(env_id):
     # A revisited (or stayed-in) cell is measured, so without a nugget its P(connected) is the
     # step function of the true SNR: > 0.5 iff the packet is received.
+    # The cases are fixed by the seeds (the same random walk in every env id): 405 revisits of the 450 steps,
+    # 313 of them connected and 92 not, so both sides of the step function are checked.
     env = gym.make(env_id, max_episode_steps=400, u_max=0.4, **SMALL)
-    checked = 0
+    checked = received = 0
     for seed in range(3):
         env.reset(seed=seed)
         env.action_space.seed(seed)
@@ -54,25 +56,37 @@ def test_p_connect_decides_like_reception_on_every_revisited_cell(env_id):
             _, _, _, _, info = env.step(env.action_space.sample() * 0.5)
             if info["n_measurements"] == n:
                 checked += 1
+                received += bool(info["received"])
                 assert (info["p_connect"] > 0.5) == info["received"]
                 assert info["p_connect"] in (0.0, 1.0)
             n = info["n_measurements"]
-    assert checked > 50
+    assert (checked, received) == (405, 313)
 
 
-@pytest.mark.parametrize("objective", ["tgt", "tot", "chnl"])
+#: Planner -> (revisits checked, of which received) in the fixed episodes below. The planners of J_tgt and J_tot
+#: revisit only connected cells; the communication-unaware planner also stays in dead ones (the other side of
+#: the check). J_chnl is not among them: it never revisits a cell in these episodes (0 cases).
+REVISITS = {"tgt": (54, 54), "tot": (12, 12), "unaware": (46, 16)}
+
+
+@pytest.mark.parametrize("objective", list(REVISITS))
 def test_no_planner_earns_expected_reward_from_a_cell_known_to_be_dead(objective):
     # Along a planner's episode, whenever it stays in or returns to a measured cell, the expected
     # innovation it is paid is zero exactly when that cell is disconnected.
     env = gym.make("commaware/CommAware-v0", **SMALL)
+    checked = received = 0
     for seed in range(2):
         env.reset(seed=seed)
         n = env.unwrapped.render_state()["measurements"].shape[0]
         for _ in range(40):
             _, _, _, _, info = env.step(env.unwrapped.planner_action(objective))
             if info["n_measurements"] == n:
+                checked += 1
+                received += bool(info["received"])
                 assert (info["expected_innovation"] > 0.0) == info["received"]
             n = info["n_measurements"]
+    assert checked > 0
+    assert (checked, received) == REVISITS[objective]
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -1,4 +1,4 @@
-"""The stable-baselines3 adapter: SB3's check_env, terminal observations, SubprocVecEnv with spawn, PPO smoke."""
+"""The stable-baselines3 adapter: SB3's check_env, terminal observations, SubprocVecEnv with spawn, PPO learning."""
 
 from __future__ import annotations
 
@@ -77,17 +77,54 @@ def test_subproc_vec_env_with_spawn():
         venv.close()
 
 
+#: An easy task for the learning check: the robot starts at (15, 15), 14 m from the target near (5, 5); the
+#: default reward (Eq. 19, in [0, 1]) pays sensing the target while connected, so moving towards it pays.
+EASY = {**SMALL, "robot_start": (15.0, 15.0), "max_episode_steps": 32}
+
+
+def _mean_return(model, action_type: str, seeds: range = range(10000, 10008)) -> float:
+    """The deterministic policy's mean return over the episodes of ``seeds`` (sub-env i is seeded seeds[i])."""
+    venv = make_sb3_vec_env("commaware/TargetTracking-v0", len(seeds), seed=seeds[0], action_type=action_type, **EASY)
+    obs = venv.reset()
+    total = np.zeros(len(seeds))
+    for _ in range(EASY["max_episode_steps"]):
+        action, _ = model.predict(obs, deterministic=True)
+        obs, rewards, _, _ = venv.step(action)
+        total += rewards
+    venv.close()
+    return float(total.mean())
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("action_type", ["continuous", "discrete"])
-def test_ppo_learns_a_few_hundred_steps_on_the_adapter(action_type):
+def test_ppo_learns_through_the_adapter():
+    # 8192 PPO steps (about 10 s) on the native batch through the adapter: the untrained policy (mean action
+    # about 0) stays at its start and earns about 0.08 per episode on the fixed seeds; the trained one approaches
+    # the target (1.3-2.5 with PPO seeds 0-3 here). Fails if the adapter's observations, rewards, resets or
+    # terminal observations do not let PPO learn.
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
-    venv = VecMonitor(
-        make_sb3_vec_env("commaware/CommAware-v0", 2, seed=0, max_episode_steps=32, action_type=action_type, **SMALL)
-    )
+    torch.set_num_threads(1)
+    venv = VecMonitor(make_sb3_vec_env("commaware/TargetTracking-v0", 4, seed=0, **EASY))
+    kwargs = {"n_steps": 64, "batch_size": 64, "n_epochs": 4, "learning_rate": 1e-3, "gamma": 0.95}
+    model = PPO("MultiInputPolicy", venv, **kwargs, policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
+    untrained = _mean_return(model, "continuous")
+    model.learn(total_timesteps=8192)
+    trained = _mean_return(model, "continuous")
+    assert untrained < 0.2
+    assert trained > 5 * untrained + 0.5, (untrained, trained)
+
+
+@pytest.mark.slow
+def test_ppo_steps_the_discrete_adapter():
+    # A smoke run with discrete actions (learning is checked above, on the continuous actions).
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    venv = VecMonitor(make_sb3_vec_env("commaware/TargetTracking-v0", 2, seed=0, action_type="discrete", **EASY))
     model = PPO("MultiInputPolicy", venv, n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
     model.learn(total_timesteps=256)
-    obs = venv.reset()
-    action, _ = model.predict(obs, deterministic=True)
+    assert model.num_timesteps == 256
+    action, _ = model.predict(venv.reset(), deterministic=True)
     assert venv.action_space.contains(action[0])
