@@ -30,6 +30,7 @@ import json
 import os
 import platform
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -316,6 +317,24 @@ def _compare(rel: Estimate, other: str) -> str:
     return "not distinguishable at this number of seeds"
 
 
+#: Fig. 5's sums run over the 32 x 32 belief grid (the env's ``anmse``); the paper integrates over the workspace.
+#: Measured by ``python -m paper.anmse_grid --seeds 10`` (the predictor rebuilt from each episode's measurements,
+#: equal to the env's on the belief grid, then evaluated on the 100 x 100 workspace grid).
+GRID_NOTE = textwrap.fill(
+    "Both ANMSEs are sums over the 32 x 32 belief grid (the env's `anmse`, the predictor's own grid), where the "
+    "paper integrates over the workspace. On the 100 x 100 workspace grid (0.5 m cells) they differ little: over "
+    "seeds 10000-10009 at t = 50 and 200 the workspace's ANMSE (a) is 0.993-1.006 times the belief grid's for every "
+    "policy of the figure, the realised (b) 0.97-1.02 times, and the paired differences against J_chnl move by at "
+    "most 0.8 points (random walk +23.1 % on the belief grid, +23.2 % on the workspace, at t = 200), so the claims "
+    "above stand; the lawnmower's difference (not distinguishable from zero in the table's seeds) goes from "
+    "+0.5 % to -0.3 %. Measured by `python -m paper.anmse_grid --seeds 10` (the predictor rebuilt from each episode's "
+    "measurements, equal to the env's on the belief grid, evaluated on the workspace grid).",
+    width=115,
+    initial_indent="- ",
+    subsequent_indent="  ",
+)
+
+
 def section_fig5(ctx: Context, out: Path) -> Section:
     from paper import plots
 
@@ -380,6 +399,7 @@ paired relative difference of the ANMSE at t = {t_end} against J_chnl:
 - (a) is about {calib:.0f}x below (b) at t = {t_end} under J_chnl: the predictor has no nugget, so its variance
   (Eq. 10) has no sigma_omega^2 term for the multipath that the truth contains (Eq. 8 has it). The paper's
   ANMSE measures what the predictor believes; (b) what it achieves.
+{GRID_NOTE}
 - The paper plots one curve per planner without numbers; we reproduce the ranking it describes, not its values
   (its world, prior and u_max are not published)."""
     return Section(

@@ -411,7 +411,7 @@ def fig9(records: Mapping[str, EpisodeRecord], labels: Mapping[str, str]) -> Any
 
 def fig_beyond(learning: Mapping[str, Sequence[EpisodeRecord]], tracking: Mapping[str, Sequence[EpisodeRecord]]) -> Any:
     """The same planners with estimated parameters: realised ANMSE (J_chnl) and tr P (J_tgt) against time."""
-    fig = figure(TWO_COLUMNS, 2.9)
+    fig = figure(TWO_COLUMNS, 3.5)  # 2.9 for the panels, the rest for the legend below them
     ax_a, ax_p = fig.subplots(1, 2, sharex=True)
     for i, (variant, recs) in enumerate(learning.items()):
         values = _stack(recs, "anmse_realized")
@@ -427,5 +427,12 @@ def fig_beyond(learning: Mapping[str, Sequence[EpisodeRecord]], tracking: Mappin
         ax.set_yscale("log")
         ax.set_xlabel("time step t")
         ax.grid(True, which="both", alpha=0.3)
-    ax_a.legend(title="predictor's knowledge", title_fontsize=7)
+    # Outside the panels, below them: inside (a) it covered the curve of the most estimated parameters.
+    fig.legend(
+        *ax_a.get_legend_handles_labels(),
+        title="predictor's knowledge (both panels)",
+        title_fontsize=7,
+        loc="outside lower center",
+        ncols=2,
+    )
     return fig

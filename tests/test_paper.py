@@ -125,3 +125,15 @@ def test_cli_writes_figures_and_results(tmp_path):
     assert set(saved["sections"]) == {"fig8", "fig9"}
     text = (tmp_path / "RESULTS.md").read_text()
     assert text.index("## Fig. 8") < text.index("## Fig. 9")
+
+
+def test_fig5_anmse_on_the_workspace_grid_rebuilds_the_envs_on_the_belief_grid():
+    # paper.anmse_grid rebuilds the predictor from the episode's measurements: equal to the env's ANMSE on the
+    # belief grid (checked inside run), close to it on the 100 x 100 workspace grid.
+    from paper.anmse_grid import run
+
+    values = run("greedy_chnl", 10000, [5, 20])
+    assert sorted(values) == [5, 20]
+    for v in values.values():
+        assert 0.95 < v["truth_anmse"] / v["belief_anmse"] < 1.05
+        assert 0.8 < v["truth_realized"] / v["belief_realized"] < 1.2
