@@ -134,33 +134,44 @@ def export(
             f"--name {name!r}: the `agent` policy looks up {expected!r} for this config ({cfg.env_id} on "
             f"{cfg.scenario or _default_preset(cfg.env_id)!r}); leave --name out or give that"
         )
-    summary = _read_json(run / "summary.json") or _read_json(run / "train_summary.json")
     progress = _read_json(source / "progress.json", {})
-    if summary is None:
-        summary = {
+    summary_file = next((f for f in (run / "summary.json", run / "train_summary.json") if f.is_file()), None)
+    summary = _read_json(summary_file) if summary_file is not None else None
+    record = agent_record(cfg, source, _train_command(summary or {}))
+    record["export_command"] = command
+    # Everything is read before the folder is written: RUN_DIR may be the agent folder itself. The run's own files
+    # are copied byte for byte.
+    files = {"model.zip": source / "model.zip", "config.yaml": run / "config.yaml"}
+    optional = {
+        "vecnormalize.pkl": source / "vecnormalize.pkl",
+        "progress.json": source / "progress.json",
+        "validation.json": run / "validation.json",
+        "train_summary.json": summary_file,
+    }
+    files.update({name: path for name, path in optional.items() if path is not None and path.is_file()})
+    if record["normalize"] is not None and "vecnormalize.pkl" not in files:
+        raise FileNotFoundError(f"{source}: the config normalises, vecnormalize.pkl is missing")
+    data = {name: path.read_bytes() for name, path in files.items()}
+    written = {
+        AGENT_FILE: record,
+        "progress.json": progress,
+        "validation.json": [],  # a run without validations
+        # A run stopped before its end has no summary: the checkpoint's record.
+        "train_summary.json": {
             "env_id": cfg.env_id,
             "scenario": cfg.scenario,
             "num_timesteps": progress.get("num_timesteps"),
             "total_timesteps": progress.get("total_timesteps"),
             "stopped": True,
-        }
-    record = agent_record(cfg, source, _train_command(summary))
-    record["export_command"] = command
-    # Everything is read before the folder is written: RUN_DIR may be the agent folder itself.
-    files = {"model.zip": (source / "model.zip").read_bytes(), "config.yaml": (run / "config.yaml").read_bytes()}
-    if (source / "vecnormalize.pkl").is_file():
-        files["vecnormalize.pkl"] = (source / "vecnormalize.pkl").read_bytes()
-    elif record["normalize"] is not None:
-        raise FileNotFoundError(f"{source}: the config normalises, vecnormalize.pkl is missing")
-    validation = _read_json(run / "validation.json", [])
+        },
+    }
 
     def fill(folder: Path) -> None:
-        for filename, data in files.items():
-            atomic_write(folder / filename, lambda f, data=data: f.write(data))
-        write_json(folder / AGENT_FILE, record)
-        write_json(folder / "progress.json", progress)
-        write_json(folder / "validation.json", validation)
-        write_json(folder / "train_summary.json", summary)
+        for filename, content in data.items():
+            atomic_write(folder / filename, lambda f, content=content: f.write(content))
+        for filename, obj in written.items():
+            if filename not in data:
+                write_json(folder / filename, obj)
         _check_loads(folder, record)
 
     dest = replace_folder(Path(out) / expected, fill)
