@@ -40,6 +40,7 @@ def run(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow  # a tiny real training run (the module's fixture)
 def test_export_writes_what_a_loader_needs_and_evaluate_loads_it(run, tmp_path, monkeypatch):
     agents = tmp_path / "agents"
     assert export_main([str(run), "--name", NAME, "--out", str(agents)]) == 0
@@ -77,6 +78,7 @@ def test_export_writes_what_a_loader_needs_and_evaluate_loads_it(run, tmp_path, 
     assert json.loads((folder / "agent.json").read_text())["train_command"] == agent["train_command"]
 
 
+@pytest.mark.slow  # a tiny real training run (the module's fixture)
 def test_export_names_the_problem(run, tmp_path, capsys):
     with pytest.raises(ConfigError, match=r"looks up 'TargetTracking-v0_paper_tracking'"):
         export(run, "TargetTracking-v0_tracking_wall", tmp_path)
@@ -123,6 +125,7 @@ def test_loading_an_agent_without_the_train_extra_or_a_checkout_says_so(monkeypa
         committed_agent(env_id, preset, agents_dir="/no/such/checkout/train/agents")
 
 
+@pytest.mark.slow  # a tiny real training run (the module's fixture)
 def test_sb3_takes_a_run_folder_and_names_the_checkpoint_of_a_stopped_run(run, tmp_path, capsys):
     assert parse_policy(f"sb3:{run}").options["path"] == str(run / "model.zip")
     stopped = tmp_path / "stopped"
