@@ -21,19 +21,20 @@ from tests.test_train import ROOT, tiny_config, write
 from train.ppo import LOCK_FILE, RunLocked, run_lock
 from train.ppo import main as ppo_main
 
+#: Restores Python's Ctrl-C handler in a subprocess: a parent that ignores SIGINT (a background job) hands that
+#: on, and Python then never raises KeyboardInterrupt.
+_SIGINT = "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
 
-def _spawn(args: list[str]) -> subprocess.Popen:
-    """A Python subprocess in the checkout that takes Ctrl-C (SIGINT) as a terminal would deliver it."""
+
+def _spawn(code: str, *args: str) -> subprocess.Popen:
+    """``python -c code args`` in the checkout, taking Ctrl-C (SIGINT) as from a terminal."""
     return subprocess.Popen(
-        [sys.executable, *args],
+        [sys.executable, "-c", _SIGINT + code, *args],
         cwd=ROOT,
         env={**os.environ, "PYTHONWARNINGS": "ignore"},
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        # A parent that ignores SIGINT (a background job) would hand that on; Python then never raises
-        # KeyboardInterrupt.
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 
@@ -61,7 +62,9 @@ def test_a_second_run_in_the_folder_is_refused_and_ctrl_c_names_the_resume_comma
     out = tmp_path / "run"
     progress = out / "checkpoint" / "progress.json"
     cmd = ["-m", "train.ppo", "--config", str(cfg), "--out", str(out), "--total-timesteps", "1000000"]
-    proc = _spawn(cmd)
+    proc = _spawn(
+        "import runpy, sys; sys.argv[0] = 'train.ppo'; runpy.run_module('train.ppo', run_name='__main__')", *cmd[2:]
+    )
     try:
         _wait_for(lambda: progress.is_file() and json.loads(progress.read_text())["num_timesteps"] >= 128, proc, "ckpt")
         # A second run into the same folder: refused, naming the first.
@@ -92,7 +95,7 @@ def test_the_lock_of_a_dead_run_is_taken_over_with_a_note(tmp_path):
     out = tmp_path / "run"
     holder = "import sys, time; from pathlib import Path; from train.ppo import run_lock\n"
     holder += "with run_lock(Path(sys.argv[1])):\n    print('locked', flush=True)\n    time.sleep(300)\n"
-    proc = _spawn(["-c", holder, str(out)])
+    proc = _spawn(holder, str(out))
     try:
         assert proc.stdout is not None and proc.stdout.readline() == "locked\n"
         with pytest.raises(RunLocked, match=rf"pid {proc.pid} on "), run_lock(out):
