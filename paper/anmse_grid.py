@@ -20,8 +20,9 @@ import commaware
 import numpy as np
 
 from baselines.policies import make_policy
-from baselines.runner import make_env, seeds_from
-from paper.experiments import LEARNING_POLICIES, SEED0
+from baselines.runner import make_env
+from baselines.seeds import DEV
+from paper.experiments import LEARNING_POLICIES
 
 __all__ = ["grid_anmse", "main"]
 
@@ -97,10 +98,10 @@ def run(policy: str, seed: int, times: Sequence[int]) -> dict[int, dict[str, flo
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m paper.anmse_grid", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=int, default=5, help="held-out seeds from 10000 (default 5)")
+    parser.add_argument("--seeds", type=int, default=5, help="the first N dev seeds, from 10000 (default 5)")
     parser.add_argument("--times", type=int, nargs="+", default=[50, 200], help="steps (default 50 200)")
     args = parser.parse_args(argv)
-    seeds = list(seeds_from(SEED0, args.seeds))
+    seeds = list(DEV.seeds(args.seeds))  # the first dev seeds, as the paper's figures
     data = {p: [run(p, s, args.times) for s in seeds] for p in LEARNING_POLICIES}
     print(
         f"`python -m paper.anmse_grid --seeds {args.seeds} --times {' '.join(map(str, args.times))}` "

@@ -72,10 +72,19 @@ def test_export_writes_what_a_loader_needs_and_evaluate_loads_it(run, tmp_path, 
     for a, b in zip(agent_records, run_records, strict=True):
         np.testing.assert_array_equal(a.positions, b.positions)
         assert a.mean_trace_p == b.mean_trace_p
-    # Exporting again replaces the folder (atomically), also from the agent folder itself.
+    # Exporting again replaces the folder (atomically), also from the agent folder itself; a file beside the same
+    # model (its test-split result) stays, beside another model it goes.
+    (folder / "test.json").write_text("{}")
     assert export_main([str(folder), "--out", str(agents)]) == 0
     assert (folder / "model.zip").read_bytes() == (run / "model.zip").read_bytes()
     assert json.loads((folder / "agent.json").read_text())["train_command"] == agent["train_command"]
+    assert (folder / "test.json").read_text() == "{}"
+    notes: list[str] = []
+    export(run, out=agents, model="best", log=notes.append)
+    best = (run / "best" / "model.zip").read_bytes()
+    assert (folder / "model.zip").read_bytes() == best
+    if best != (run / "model.zip").read_bytes():  # the validation-best model is another one (here: at 64 steps)
+        assert not (folder / "test.json").exists() and "dropped test.json of the previous model" in notes[0]
 
 
 @pytest.mark.slow  # a tiny real training run (the module's fixture)

@@ -7,6 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from baselines.seeds import DEV
 from tests.test_envs import SMALL, make_small_tracking
 
 sb3 = pytest.importorskip("stable_baselines3")
@@ -82,7 +83,7 @@ def test_subproc_vec_env_with_spawn():
 EASY = {**SMALL, "robot_start": (15.0, 15.0), "max_episode_steps": 32}
 
 
-def _mean_return(model, action_type: str, seeds: range = range(10000, 10008)) -> float:
+def _mean_return(model, action_type: str, seeds: range = DEV.seeds(8)) -> float:
     """The deterministic policy's mean return over the episodes of ``seeds`` (sub-env i is seeded seeds[i])."""
     venv = make_sb3_vec_env("commaware/TargetTracking-v0", len(seeds), seed=seeds[0], action_type=action_type, **EASY)
     obs = venv.reset()

@@ -21,7 +21,9 @@ The folder's name is what the ``agent`` policy of ``baselines.evaluate`` looks u
 config (``--name`` is checked against it). Before the folder replaces an existing one, the agent is loaded from
 it and acts once on its preset (:class:`baselines.policies.SB3Policy`), so a folder that cannot be loaded is
 never written. ``RUN_DIR`` may be an agent folder itself (its files have the same names): re-exporting keeps its
-``model.zip`` byte for byte and completes its ``agent.json``.
+``model.zip`` byte for byte and completes its ``agent.json``. Other files of an existing agent folder (such as
+``test.json``, the model's test-split result) are kept when the model is the same, and dropped with the previous
+model otherwise.
 """
 
 from __future__ import annotations
@@ -166,15 +168,25 @@ def export(
         },
     }
 
+    # Files beside an agent of the same model (e.g. test.json, its test-split result) stay; another model drops them.
+    target = Path(out) / expected
+    ours = set(data) | set(written)
+    others = sorted(p for p in target.iterdir() if p.is_file() and p.name not in ours) if target.is_dir() else []
+    same = others and (target / "model.zip").is_file() and (target / "model.zip").read_bytes() == data["model.zip"]
+    kept = {p.name: p.read_bytes() for p in others} if same else {}
+    if others:
+        names = ", ".join(p.name for p in others)
+        log(f"kept {names} (the same model)" if same else f"dropped {names} of the previous model of {target}")
+
     def fill(folder: Path) -> None:
-        for filename, content in data.items():
+        for filename, content in {**kept, **data}.items():
             atomic_write(folder / filename, lambda f, content=content: f.write(content))
         for filename, obj in written.items():
             if filename not in data:
                 write_json(folder / filename, obj)
         _check_loads(folder, record)
 
-    dest = replace_folder(Path(out) / expected, fill)
+    dest = replace_folder(target, fill)
     log(f"exported {source / 'model.zip'} ({record['num_timesteps']} steps) -> {dest}")
     return dest
 
