@@ -192,7 +192,7 @@ def build_scenario(env_id: str, preset: str | None = None, overrides: Mapping[st
     preset = preset or default_preset(env_id)
     validate_scenario(preset, overrides)
     env_class = getattr(commaware.envs, f"{commaware.ENV_IDS[env_id][0]}Env")
-    return env_scenario(env_class._task, preset, None, dict(overrides or {}))
+    return env_scenario(env_class._task, preset, dict(overrides or {}))
 
 
 def make_env(

@@ -1,0 +1,126 @@
+"""Markdown tables of the final rows from result files: ``python -m baselines.report [FILE ...]``.
+
+A result file is what ``baselines.evaluate --split test --record FILE`` writes (``train/agents/<name>/test.json``,
+made by ``make final-rows``); every number of the README's and the docs' final tables is printed by this module
+from those files, never typed. Without arguments it reads every ``train/agents/*/test.json``.
+
+Columns: the group's headline metric (tr P, or the final ANMSE without a target) as mean [95 % CI], rliable's IQM
+[95 % CI], the packet delivery ratio, the mean return, the paired difference to the reference [95 % CI] with the
+CI's half-width relative to the reference's mean, and P(better than the reference) [95 % CI].
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["combined", "main", "markdown"]
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _g(value: float, signed: bool = False) -> str:
+    if not math.isfinite(value):
+        return "-"
+    text = f"{value:+#.3g}" if signed else f"{value:#.3g}"  # '#': trailing zeros kept (1.20, not 1.2)
+    return text.rstrip(".").replace("e-0", "e-")
+
+
+def _ci(row: Mapping[str, Any], key: str, signed: bool = False) -> str:
+    if key.startswith("p_better"):  # a probability: two decimals
+        return f"{row[key]:.2f} [{row[key + '_ci_low']:.2f}, {row[key + '_ci_high']:.2f}]"
+    return f"{_g(row[key], signed)} [{_g(row[key + '_ci_low'], signed)}, {_g(row[key + '_ci_high'], signed)}]"
+
+
+def markdown(record: Mapping[str, Any], caption: bool = True) -> str:
+    """The final rows of one result file as a Markdown table (with its command, seeds and reference)."""
+    summary = record["summary"]
+    headline = summary[0]["headline"]
+    name, diff = ("trace_p", "diff_trace_p") if headline == "mean_trace_p" else ("final_anmse", "diff_final_anmse")
+    title = "tr P [m^2]" if headline == "mean_trace_p" else "final ANMSE"
+    reference = record["reference"]
+    lines = []
+    if caption:
+        first, last = record["seeds"]
+        lines.append(
+            f"{summary[0]['env']}, `{summary[0]['scenario']}`: {record['episodes']} paired seeds of the "
+            f"{record['split']} split ({first}-{last}), reference `{reference}`; `{record['command']}`"
+        )
+        lines.append("")
+    lines.append(
+        f"| policy | mean {title} | IQM | PDR | return | {title.split(' [')[0]} - {reference} (CI half-width) "
+        f"| P(better than {reference}) |"
+    )
+    lines.append("|---|---:|---:|---:|---:|---:|---:|")
+    for r in summary:
+        is_ref = r["policy"] == reference
+        policy = r["policy"] if not r["policy"].startswith("sb3:") else f"sb3 ({Path(r['policy']).parent.name})"
+        width = r[f"{diff}_rel_halfwidth"]
+        lines.append(
+            f"| {policy} | {_ci(r, headline)} | {_ci(r, f'iqm_{name}')} | {r['delivery_ratio']:.1%} | "
+            f"{_g(r['episode_return'])} | "
+            + ("(reference)" if is_ref else f"{_ci(r, diff, signed=True)} (±{width:.1%})")
+            + " | "
+            + ("" if is_ref else _ci(r, f"p_better_{name}"))
+            + " |"
+        )
+    return "\n".join(lines).replace("%", " %").replace("(± ", "(±").replace("  %", " %")
+
+
+def combined(records: Sequence[Mapping[str, Any]]) -> str:
+    """One Markdown table over several result files of the same headline metric, a scenario column first (the
+    README's headline table); the best mean of each scenario in bold."""
+    first = records[0]["summary"][0]["headline"]
+    name, diff = ("trace_p", "diff_trace_p") if first == "mean_trace_p" else ("final_anmse", "diff_final_anmse")
+    title = "tr P [m^2]" if first == "mean_trace_p" else "final ANMSE"
+    lines = [
+        f"| scenario | policy | mean {title} | IQM | PDR | {title.split(' [')[0]} - reference (CI half-width) "
+        "| P(better than reference) |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for record in records:
+        summary = record["summary"]
+        if summary[0]["headline"] != first:
+            raise ValueError(f"{record['command']}: headline {summary[0]['headline']}, not {first}")
+        best = min(r[first] for r in summary)
+        for r in summary:
+            is_ref = r["policy"] == record["reference"]
+            mean = _ci(r, first)
+            mean, policy = (f"**{mean}**", f"**{r['policy']}**") if r[first] == best else (mean, r["policy"])
+            width = r[f"{diff}_rel_halfwidth"]
+            lines.append(
+                f"| {r['scenario']} | {policy} | {mean} | {_g(r[f'iqm_{name}'])} | {r['delivery_ratio']:.1%} | "
+                + ("(reference)" if is_ref else f"{_ci(r, diff, signed=True)} (±{width:.1%})")
+                + " | "
+                + ("" if is_ref else _ci(r, f"p_better_{name}"))
+                + " |"
+            )
+    return "\n".join(lines).replace("%", " %").replace("  %", " %")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m baselines.report", description=__doc__.splitlines()[0])
+    parser.add_argument("files", nargs="*", type=Path, help="result files (default: train/agents/*/test.json)")
+    parser.add_argument("--combined", action="store_true", help="one table over the files (a scenario column)")
+    args = parser.parse_args(argv)
+    files = args.files or sorted((ROOT / "train" / "agents").glob("*/test.json"))
+    if not files:
+        print(f"{parser.prog}: error: no result files", file=sys.stderr)
+        return 2
+    records = [json.loads(Path(path).read_text()) for path in files]
+    if args.combined:
+        print(combined(records))
+        return 0
+    for record in records:
+        print(markdown(record))
+        print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
