@@ -1,12 +1,14 @@
 """Paired evaluation of policies: runner + statistics + plots; ``python -m baselines.evaluate``.
 
-Runs policies x scenarios x envs x N episodes (seeds ``seed0 .. seed0 + N - 1``, held-out seeds from 10000;
-training uses seeds below 10000) in parallel (``--backend local``: processes on this machine; ``--backend ray
-[--address ADDR]``: Ray tasks, see :mod:`baselines.backends`), then prints one row per (env, scenario,
-policy): mean time-averaged tr P(t|t) [m^2], packet delivery ratio, information delivered [m^-2], final
-ANMSE and episode return, each as mean [95 % percentile bootstrap CI over seeds], and the paired
-difference in mean tr P against a reference policy (``greedy_tot``) with its paired bootstrap CI and the
-fraction of seeds on which the policy's tr P is strictly below the reference's.
+Runs policies x scenarios x envs x N episodes, on the first N seeds of a named split of :mod:`baselines.seeds`
+(``split="dev"``, the default, for every decision; ``"test"`` for final rows, with ``--record``) or on an ad-hoc
+range inside dev (``seed0``), in parallel (``--backend local``: processes on this machine; ``--backend ray
+[--address ADDR]``: Ray tasks, see :mod:`baselines.backends`). The summary has one row per (env, scenario,
+policy): mean time-averaged tr P(t|t) [m^2], packet delivery ratio, information delivered [m^-2], final ANMSE
+and episode return, each as mean [95 % percentile bootstrap CI over seeds]; the paired differences of tr P, the
+final ANMSE and the return against a reference policy with their paired bootstrap CIs, relative half-widths and
+win fractions; and rliable's IQM and probability of improvement of the headline metric with their stratified
+bootstrap CIs (:mod:`baselines.stats`). The console table fits 100 columns; ``summary.csv`` has every column.
 
 Example::
 
@@ -63,7 +65,7 @@ from baselines.runner import (
     validate_env,
     validate_scenario,
 )
-from baselines.seeds import DEV, SPLITS, TEST, check_seeds, get_split, seeds_from
+from baselines.seeds import DEV, SPLITS, TEST, VALIDATION, check_seeds, get_split, seeds_from
 from baselines.stats import (
     BOOTSTRAP_SEED,
     N_RESAMPLES,
@@ -651,9 +653,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per policy and scenario")
     p.add_argument(
         "--split",
-        choices=[DEV.name, TEST.name],
+        choices=[VALIDATION.name, DEV.name, TEST.name],
         default=None,
-        help=f"seed split: the first --episodes seeds of it (default {DEV}; {TEST}: final rows only, with --record)",
+        help=f"seed split: its first --episodes seeds (default {DEV}; {TEST}: final rows only, with --record; "
+        f"{VALIDATION}: the seeds of train.ppo's validations)",
     )
     p.add_argument("--seed0", type=int, default=None, help="first seed of an ad-hoc run (inside the dev split)")
     p.add_argument(
@@ -770,6 +773,8 @@ def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
                 if spec.name != "sb3":
                     continue
                 path = Path(str(spec.options["path"]))
+                if path.is_absolute() and path.is_relative_to(Path.cwd()):
+                    path = path.relative_to(Path.cwd())  # the checkout's path, the same on every machine
                 digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
                 key = pol["label"] if pol["name"] != "agent" else f"agent ({path.parent.name})"
                 commit = _git("log", "-1", "--format=%H", "--", str(path))

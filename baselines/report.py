@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["combined", "main", "markdown"]
+__all__ = ["agents", "combined", "main", "markdown"]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,7 +63,7 @@ def markdown(record: Mapping[str, Any], caption: bool = True) -> str:
         width = r[f"{diff}_rel_halfwidth"]
         lines.append(
             f"| {policy} | {_ci(r, headline)} | {_ci(r, f'iqm_{name}')} | {r['delivery_ratio']:.1%} | "
-            f"{_g(r['episode_return'])} | "
+            f"{_ci(r, 'episode_return')} | "
             + ("(reference)" if is_ref else f"{_ci(r, diff, signed=True)} (±{width:.1%})")
             + " | "
             + ("" if is_ref else _ci(r, f"p_better_{name}"))
@@ -103,18 +103,51 @@ def combined(records: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines).replace("%", " %").replace("  %", " %")
 
 
+def agents(records: Sequence[Mapping[str, Any]]) -> str:
+    """One row per committed agent: its training (steps, wall time, from the agent folder) and its final row
+    against the reference of its result file (the best baseline)."""
+    lines = [
+        "| agent | trained | seeds | metric | agent | reference | agent - reference (CI half-width) | IQM agent / "
+        "reference | P(agent better) |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|",
+    ]
+    for record in records:
+        rows = {r["policy"]: r for r in record["summary"]}
+        agent, ref = rows.get("agent"), rows[record["reference"]]
+        if agent is None:
+            continue
+        folder = Path(next(v["path"] for k, v in record["agents"].items() if k.startswith("agent"))).parent
+        trained, here = "-", ROOT / "train" / "agents" / folder.name
+        if (here / "agent.json").is_file() and (here / "train_summary.json").is_file():
+            steps = json.loads((here / "agent.json").read_text())["num_timesteps"]
+            run = json.loads((here / "train_summary.json").read_text())
+            wall = run.get("wall_s", run.get("wall_s_to_this_checkpoint", math.nan))
+            trained = f"{int(steps):,} steps (run: {wall / 60:.0f} min)"
+        headline = agent["headline"]
+        name, diff = ("trace_p", "diff_trace_p") if headline == "mean_trace_p" else ("final_anmse", "diff_final_anmse")
+        metric = "tr P [m^2]" if headline == "mean_trace_p" else "final ANMSE"
+        lines.append(
+            f"| `{folder.name}` | {trained} | {record['episodes']} | {metric} | {_ci(agent, headline)} | "
+            f"{record['reference']} {_ci(ref, headline)} | {_ci(agent, diff, signed=True)} "
+            f"(±{agent[f'{diff}_rel_halfwidth']:.1%}) | {_g(agent[f'iqm_{name}'])} / {_g(ref[f'iqm_{name}'])} | "
+            f"{_ci(agent, f'p_better_{name}')} |"
+        )
+    return "\n".join(lines).replace("%", " %").replace("  %", " %")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m baselines.report", description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="*", type=Path, help="result files (default: train/agents/*/test.json)")
     parser.add_argument("--combined", action="store_true", help="one table over the files (a scenario column)")
+    parser.add_argument("--agents", action="store_true", help="one row per committed agent against its reference")
     args = parser.parse_args(argv)
     files = args.files or sorted((ROOT / "train" / "agents").glob("*/test.json"))
     if not files:
         print(f"{parser.prog}: error: no result files", file=sys.stderr)
         return 2
     records = [json.loads(Path(path).read_text()) for path in files]
-    if args.combined:
-        print(combined(records))
+    if args.combined or args.agents:
+        print(combined(records) if args.combined else agents(records))
         return 0
     for record in records:
         print(markdown(record))

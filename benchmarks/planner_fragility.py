@@ -1,6 +1,6 @@
 """How fragile are the greedy planners to small action errors? ``python -m benchmarks.planner_fragility``.
 
-Each row runs a greedy planner on the held-out seeds 10000-10099 (200 steps) with its action u / u_max scaled by
+Each row runs a greedy planner on the dev seeds 10000-10099 (200 steps) with its action u / u_max scaled by
 ``scale`` and N(0, noise^2) added per component (seeded by the episode seed), and prints the mean episode return,
 the mean time-averaged tr P(t|t) [m^2] and the share of episodes with a return below 10. It explains why a residual
 agent over greedy J_tot cannot stay near its planner (train/agents/README.md): a 1 % shorter step breaks J_tot.

@@ -191,3 +191,19 @@ def test_test_split_result_file_reproduces(path, tmp_path):
         if row["policy"] != reference:
             est = improvement_probability(mine, ref, n_resamples=200)
             assert row[f"p_better_{name}"] == est.mean
+
+
+def test_report_prints_the_result_files_numbers():
+    """The README's and the docs' final tables come from the result files through baselines.report."""
+    from baselines import report
+
+    assert RESULT_FILES
+    records = [json.loads(p.read_text()) for p in RESULT_FILES]
+    for record in records:
+        table = report.markdown(record)
+        assert record["command"] in table
+        for row in record["summary"]:
+            assert f"| {row['policy']} | {report._ci(row, row['headline'])} |" in table
+    tracking = [r for r in records if r["summary"][0]["headline"] == "mean_trace_p"]
+    assert report.combined(tracking).count("(reference)") == len(tracking)
+    assert report.agents(records).count("\n| `") == len(records)

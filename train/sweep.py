@@ -13,7 +13,7 @@ shared by the seeds: Tune's ``constant_grid_search``), and the draws are seeded 
 
 Sweep folder ``STORAGE/NAME`` (default ``runs/sweep/<config stem>``): Tune's experiment state, one folder per
 trial (Tune's ``checkpoint_*``, ``config.yaml`` (the trial's config), ``run/`` (the ``train.ppo`` run folder,
-with ``run/eval/`` the held-out evaluation)), ``sweep.json`` (the sweep's settings), and, written atomically at the
+with ``run/eval/`` the dev evaluation)), ``sweep.json`` (the sweep's settings), and, written atomically at the
 end, ``trials.csv`` (one row per trial), ``summary.csv`` / ``summary.md`` (per search point: mean and 95 %
 bootstrap CI over training seeds of the agent's tr P and of its paired difference to greedy_tot) and
 ``sweep.png``. A trial reports every ``train.ppo`` checkpoint to Tune; ``--resume`` restores a killed sweep
@@ -105,7 +105,7 @@ def param_space(cfg: TrainConfig, search: str, n_seeds: int) -> dict[str, Any]:
 
 def _trial(params: dict[str, Any], settings: Mapping[str, Any]) -> None:
     """One Tune trial: ``train.ppo`` with ``params`` into the trial's ``run/`` (from Tune's checkpoint if it has
-    one), every checkpoint reported to Tune, then the held-out paired evaluation as the final metrics."""
+    one), every checkpoint reported to Tune, then the paired evaluation on dev seeds as the final metrics."""
     from ray import tune
 
     from train.ppo import train
@@ -145,7 +145,7 @@ def _trial(params: dict[str, Any], settings: Mapping[str, Any]) -> None:
 
 
 def _evaluate(cfg: TrainConfig, run: Path, settings: Mapping[str, Any]) -> dict[str, Any]:
-    """The paired evaluation of ``run/model.zip`` against greedy_tot on the held-out seeds (``run/eval/``)."""
+    """The paired evaluation of ``run/model.zip`` against greedy_tot on the first dev seeds (``run/eval/``)."""
     from baselines.evaluate import ScenarioSpec, evaluate
     from baselines.runner import default_preset
 
@@ -347,7 +347,7 @@ def _settings(cfg: TrainConfig, given: Mapping[str, Any]) -> dict[str, Any]:
 
 # --- The summary ---------------------------------------------------------------------------------------------
 
-#: The metrics of a trial (its last report: the held-out evaluation).
+#: The metrics of a trial (its last report: the dev evaluation).
 TRIAL_METRICS = (
     "num_timesteps",
     "total_timesteps",
@@ -497,7 +497,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=None, help="random draws (default sweep.num_samples)")
     parser.add_argument("--search-seed", type=int, default=None, help="seed of the random draws (default 0)")
     parser.add_argument("--timesteps", type=int, default=None, help="steps per trial (default n_timesteps)")
-    parser.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per trial (default 100)")
+    parser.add_argument("--eval-episodes", type=int, default=None, help="dev episodes per trial (default 100)")
     parser.add_argument("--storage", default="runs/sweep", help="folder of sweeps (shared by every node of a cluster)")
     parser.add_argument("--name", default=None, help="sweep name, the folder STORAGE/NAME (default: config stem)")
     parser.add_argument("--resume", action="store_true", help="restore a killed sweep and finish its trials")
