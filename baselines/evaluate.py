@@ -1,12 +1,14 @@
 """Paired evaluation of policies: runner + statistics + plots; ``python -m baselines.evaluate``.
 
-Runs policies x scenarios x envs x N episodes (seeds ``seed0 .. seed0 + N - 1``, held-out seeds from 10000;
-training uses seeds below 10000) in parallel (``--backend local``: processes on this machine; ``--backend ray
-[--address ADDR]``: Ray tasks, see :mod:`baselines.backends`), then prints one row per (env, scenario,
-policy): mean time-averaged tr P(t|t) [m^2], packet delivery ratio, information delivered [m^-2], final
-ANMSE and episode return, each as mean [95 % percentile bootstrap CI over seeds], and the paired
-difference in mean tr P against a reference policy (``greedy_tot``) with its paired bootstrap CI and the
-fraction of seeds on which the policy's tr P is strictly below the reference's.
+Runs policies x scenarios x envs x N episodes, on the first N seeds of a named split of :mod:`baselines.seeds`
+(``split="dev"``, the default, for every decision; ``"test"`` for final rows, with ``--record``) or on an ad-hoc
+range inside dev (``seed0``), in parallel (``--backend local``: processes on this machine; ``--backend ray
+[--address ADDR]``: Ray tasks, see :mod:`baselines.backends`). The summary has one row per (env, scenario,
+policy): mean time-averaged tr P(t|t) [m^2], packet delivery ratio, information delivered [m^-2], final ANMSE
+and episode return, each as mean [95 % percentile bootstrap CI over seeds]; the paired differences of tr P, the
+final ANMSE and the return against a reference policy with their paired bootstrap CIs, relative half-widths and
+win fractions; and rliable's IQM and probability of improvement of the headline metric with their stratified
+bootstrap CIs (:mod:`baselines.stats`). The console table fits 100 columns; ``summary.csv`` has every column.
 
 Example::
 
@@ -43,7 +45,7 @@ import sys
 import textwrap
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -55,13 +57,15 @@ from baselines.results import write_csv, write_figure, write_json
 from baselines.runner import (
     Chunk,
     EpisodeRecord,
+    ScenarioSpec,
     chunk_size_for,
     default_preset,
+    plan_chunks,
     run_chunk,
     validate_env,
     validate_scenario,
 )
-from baselines.seeds import DEV, SPLITS, TEST, check_seeds, get_split, seeds_from
+from baselines.seeds import DEV, SPLITS, TEST, VALIDATION, check_seeds, get_split, seeds_from
 from baselines.stats import (
     BOOTSTRAP_SEED,
     N_RESAMPLES,
@@ -127,18 +131,6 @@ class ConfigError(ValueError):
     """A bad evaluation configuration (unknown env id, preset, scenario key, policy or option)."""
 
 
-@dataclass(frozen=True)
-class ScenarioSpec:
-    """A scenario of an evaluation: a preset (``None``: the env's default) plus overrides, with its label."""
-
-    preset: str | None = None
-    overrides: Mapping[str, Any] = field(default_factory=dict)
-    label: str | None = None
-
-    def label_for(self, env_id: str) -> str:
-        return self.label or self.preset or default_preset(env_id)
-
-
 @dataclass
 class Evaluation:
     """The result of :func:`evaluate`: every episode record (sorted), the summary rows, the config, the folder."""
@@ -160,39 +152,8 @@ def _as_scenario(s: str | ScenarioSpec | None, overrides: Mapping[str, Any]) -> 
     raise ValueError(f"invalid scenario {s!r}: a preset name or a ScenarioSpec")
 
 
-def make_chunks(
-    envs: Sequence[str],
-    scenarios: Sequence[ScenarioSpec],
-    policies: Sequence[PolicySpec],
-    seeds: Sequence[int],
-    chunk_size: int,
-    world_seeds: Iterable[int] = (),
-) -> list[Chunk]:
-    """The chunks of an evaluation: every (env, scenario, policy) group's seeds cut into ``chunk_size`` pieces."""
-    if chunk_size < 1:
-        raise ValueError(f"invalid chunk_size: a positive integer, got {chunk_size}")
-    keep = frozenset(int(s) for s in world_seeds)
-    seeds = [int(s) for s in seeds]
-    chunks = []
-    for env_id in envs:
-        for sc in scenarios:
-            for spec in policies:
-                if spec.name == "agent":
-                    spec = committed_agent(env_id, sc.preset or default_preset(env_id))
-                for i in range(0, len(seeds), chunk_size):
-                    part = tuple(seeds[i : i + chunk_size])
-                    chunks.append(
-                        Chunk(
-                            env_id=env_id,
-                            policy=spec,
-                            seeds=part,
-                            scenario=sc.preset,
-                            overrides=dict(sc.overrides),
-                            scenario_label=sc.label_for(env_id),
-                            world_seeds=keep & frozenset(part),
-                        )
-                    )
-    return chunks
+#: The chunk plan (the runner's): kept under this name for callers of ``baselines.evaluate``.
+make_chunks = plan_chunks
 
 
 def run_chunks(
@@ -228,9 +189,8 @@ def _ordered(chunks: Sequence[Chunk], records: Iterable[EpisodeRecord]) -> list[
     """``records`` (of some of the chunks) in the order of the chunks, then seeds."""
     order = {}
     for c in chunks:
-        label = parse_policy(c.policy).label
         for s in c.seeds:
-            order.setdefault((c.env_id, c.scenario_label, label, s), len(order))
+            order.setdefault((c.env_id, c.label, c.spec.label, s), len(order))
     return sorted(records, key=lambda r: order[(r.env_id, r.scenario, r.policy, r.seed)])
 
 
@@ -693,9 +653,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per policy and scenario")
     p.add_argument(
         "--split",
-        choices=[DEV.name, TEST.name],
+        choices=[VALIDATION.name, DEV.name, TEST.name],
         default=None,
-        help=f"seed split: the first --episodes seeds of it (default {DEV}; {TEST}: final rows only, with --record)",
+        help=f"seed split: its first --episodes seeds (default {DEV}; {TEST}: final rows only, with --record; "
+        f"{VALIDATION}: the seeds of train.ppo's validations)",
     )
     p.add_argument("--seed0", type=int, default=None, help="first seed of an ad-hoc run (inside the dev split)")
     p.add_argument(
@@ -812,6 +773,8 @@ def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
                 if spec.name != "sb3":
                     continue
                 path = Path(str(spec.options["path"]))
+                if path.is_absolute() and path.is_relative_to(Path.cwd()):
+                    path = path.relative_to(Path.cwd())  # the checkout's path, the same on every machine
                 digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
                 key = pol["label"] if pol["name"] != "agent" else f"agent ({path.parent.name})"
                 commit = _git("log", "-1", "--format=%H", "--", str(path))

@@ -14,11 +14,18 @@ and works on a single env (one observation, one action) and on the native vector
 | ``unaware`` | communication-unaware planner (sensing quality alone) |
 | ``random`` | uniform over the action space, seeded from the episode seed |
 | ``lawnmower`` | a boustrophedon sweep of the workspace whose path length matches the episode's (deterministic) |
-| ``nonmyopic`` | receding-horizon beam search; ``horizon`` (6), ``beam_width`` (8), ``objective``, ``gamma`` |
+| ``nonmyopic`` | receding-horizon beam search; ``horizon``, ``beam_width`` (default: ``NONMYOPIC_DEFAULTS``), |
+|  | ``objective``, ``gamma`` |
 | ``sb3:[algo:]path.zip`` | an SB3 checkpoint (algo: ``agent.json``'s, else ``ppo``), ``vecnormalize.pkl`` if present |
-|  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`) |
-| ``agent`` | the committed agent of the env and preset, ``train/agents/<Env>-v0_<preset>/model.zip`` (an ``sb3:`` |
-|  | spec once the preset is known: :func:`committed_agent`; ``baselines.evaluate`` resolves it per scenario) |
+|  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`); |
+|  | ``sb3:RUN_DIR``, a ``train.ppo`` run folder: its ``model.zip``, else its last ``checkpoint/model.zip`` |
+| ``agent`` | the committed agent of the env and preset, ``train/agents/<Env>-v0_<preset>/`` (written by |
+|  | ``python -m train.export``; an ``sb3:`` spec once the preset is known: :func:`committed_agent`; |
+|  | ``baselines.evaluate`` resolves it per scenario) |
+
+Loading an SB3 checkpoint needs the ``train`` extra (torch, stable-baselines3, sb3-contrib) and, for the agents
+of ``train/``, a checkout (their policy class lives in ``train.policies``): without them the spec fails at once
+with one :class:`~baselines.backends.MissingExtraError` saying so (:func:`require_sb3`).
 
 The planner policies are bound to their env: they read the robot's belief in Rust
 (``env.unwrapped.planner_action`` / ``venv.planner_actions``), never the observation, so they do not depend on
@@ -31,15 +38,21 @@ from __future__ import annotations
 import abc
 import ast
 import copy
+import importlib
+import json
 import pickle
+import sys
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import commaware
 import numpy as np
 
-from baselines.residual import PLANNER_KEY, Residual, read_agent_algo, read_agent_file
+from baselines.backends import MissingExtraError
+from baselines.residual import AGENT_FILE, PLANNER_KEY, Residual, read_agent_algo, read_agent_file
 
 __all__ = [
     "NONMYOPIC_DEFAULTS",
@@ -51,10 +64,13 @@ __all__ = [
     "PolicySpec",
     "RandomPolicy",
     "SB3Policy",
+    "agent_name",
+    "checkpoint_policy_module",
     "committed_agent",
     "make_policy",
     "parse_policy",
     "parse_value",
+    "require_sb3",
     "split_policy_list",
 ]
 
@@ -73,8 +89,11 @@ _GREEDY = {
 #: Default objective of the non-myopic planner, by the env's task.
 _TASK_OBJECTIVE = {"target_tracking": "tgt", "comm_aware": "tot", "channel_learning": "chnl"}
 
-#: Default options of ``nonmyopic``.
-NONMYOPIC_DEFAULTS: Mapping[str, int] = {"horizon": 12, "beam_width": 16}
+#: Default options of ``nonmyopic``: H and B of the Rust core (``commaware.NONMYOPIC_HORIZON``, ``_BEAM_WIDTH``).
+NONMYOPIC_DEFAULTS: Mapping[str, int] = {
+    "horizon": commaware.NONMYOPIC_HORIZON,
+    "beam_width": commaware.NONMYOPIC_BEAM_WIDTH,
+}
 
 #: Every policy name ``make_policy`` knows.
 POLICY_NAMES = (*_GREEDY, "random", "lawnmower", "nonmyopic", "sb3", "agent")
@@ -209,26 +228,91 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
         options["gamma"] = float(gamma)
     if name == "sb3":
         options["path"] = str(_checkpoint_path(options.get("path", "")))
+        require_sb3(options["path"])
         algo = options.get("algo")
         if algo is not None and algo not in _sb3_algos():
             raise ValueError(f"unknown sb3 algorithm {algo!r}; valid: {', '.join(_sb3_algos())}")
     return PolicySpec(name, options, label)
 
 
-def committed_agent(env_id: str, preset: str, agents_dir: str | Path = AGENTS_DIR) -> PolicySpec:
+def agent_name(env_id: str, preset: str) -> str:
+    """The folder of the committed agent of ``env_id`` on ``preset`` in ``train/agents``: ``<Env>-v0_<preset>``."""
+    return f"{env_id.split('/')[-1]}_{preset}"
+
+
+def committed_agent(env_id: str, preset: str, agents_dir: str | Path | None = None) -> PolicySpec:
     """The ``agent`` policy of ``env_id`` on ``preset``: the ``sb3:`` spec of its committed agent, labelled ``agent``.
 
+    The folder (in ``agents_dir``, default :data:`AGENTS_DIR`) is one ``python -m train.export`` wrote: its
+    ``agent.json`` names the algorithm, env and preset.
+
     Raises:
-        FileNotFoundError: no agent is committed for that env and preset (the message lists those that are).
+        FileNotFoundError: no agent is committed for that env and preset (the message lists those that are), or
+            this install has no ``train/agents`` (the agents live in a checkout).
+        ValueError: the folder's ``agent.json`` was not written by ``train.export`` or is of another env or preset.
+        MissingExtraError: the ``train`` extra (or the checkout's ``train`` package) is missing.
     """
-    folder = Path(agents_dir) / f"{env_id.split('/')[-1]}_{preset}"
+    agents_dir = Path(AGENTS_DIR if agents_dir is None else agents_dir)
+    if not agents_dir.is_dir():
+        raise FileNotFoundError(
+            f"the committed agents live in train/agents of a checkout of commaware, and this one has none "
+            f"({agents_dir} missing): {_TRAIN_EXTRA}"
+        )
+    folder = agents_dir / agent_name(env_id, preset)
     if not (folder / "model.zip").is_file():
-        have = sorted(p.name for p in Path(agents_dir).glob("*") if (p / "model.zip").is_file())
+        have = sorted(p.name for p in agents_dir.glob("*") if (p / "model.zip").is_file())
         raise FileNotFoundError(
             f"no committed agent for {env_id} on {preset!r} ({folder / 'model.zip'} missing); committed: "
             f"{', '.join(have) or 'none'}"
         )
-    return PolicySpec("sb3", {"path": str(folder / "model.zip"), "algo": "ppo"}, "agent")
+    agent = json.loads((folder / AGENT_FILE).read_text()) if (folder / AGENT_FILE).is_file() else {}
+    missing = sorted({"algo", "env_id", "preset"} - set(agent))
+    if missing:
+        raise ValueError(
+            f"{folder / AGENT_FILE} lacks {', '.join(missing)}: not an agent folder of train.export "
+            f"(re-export it: python -m train.export {folder})"
+        )
+    if (agent["env_id"], agent["preset"]) != (env_id, preset):
+        raise ValueError(f"{folder / AGENT_FILE} is the agent of {agent['env_id']} on {agent['preset']!r}")
+    require_sb3(folder / "model.zip")
+    return PolicySpec("sb3", {"path": str(folder / "model.zip")}, "agent")
+
+
+#: How to get what loading an SB3 checkpoint needs.
+_TRAIN_EXTRA = (
+    "clone the repository, run `make setup-train` there (or `pip install -e '.[train]'`) and run from its root"
+)
+
+
+def checkpoint_policy_module(path: str | Path) -> str | None:
+    """The module of the policy class pickled in the SB3 checkpoint ``path`` (``train.policies`` for the agents of
+    ``train/``), or None if the file is not such a checkpoint (SB3 names that problem when it loads it)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+        return str(data["policy_class"]["__module__"])
+    except (OSError, KeyError, TypeError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def require_sb3(path: str | Path) -> None:
+    """Checks that the SB3 checkpoint ``path`` can be loaded here: torch, stable-baselines3 and the module of its
+    policy class import.
+
+    Raises:
+        MissingExtraError: (an ImportError) one message: what cannot be imported, that the ``train`` extra and
+            (for a policy class of ``train/``) a checkout are needed, and how to get them.
+    """
+    module = checkpoint_policy_module(path)
+    for name in ("torch", "stable_baselines3", *([module] if module else [])):
+        try:
+            importlib.import_module(name)
+        except ImportError as e:
+            where = f"; its policy class is {module}'s" if module else ""
+            raise MissingExtraError(
+                f"loading the SB3 checkpoint {path} needs the `train` extra and a checkout of commaware{where}: "
+                f"{_TRAIN_EXTRA} (cannot import {e.name or name})"
+            ) from None
 
 
 def _label(name: str, options: Mapping[str, Any]) -> str:
@@ -239,15 +323,43 @@ def _label(name: str, options: Mapping[str, Any]) -> str:
 
 
 def _checkpoint_path(path: str) -> Path:
-    """The checkpoint file (``path``, or ``path + ".zip"`` as SB3 accepts)."""
+    """The checkpoint file: ``path``, ``path + ".zip"`` (as SB3 accepts), or the model of a ``train.ppo`` run folder:
+    its ``model.zip``, else (a run stopped before its end) its last checkpoint, ``checkpoint/model.zip`` (said on
+    stderr). A missing ``RUN/model.zip`` whose run has a checkpoint names the checkpoint."""
     if not path:
-        raise ValueError("invalid policy 'sb3': expected sb3:<path.zip> or sb3:<algo>:<path.zip>")
+        raise ValueError("invalid policy 'sb3': expected sb3:<path.zip>, sb3:<algo>:<path.zip> or sb3:<run folder>")
     p = Path(path)
+    checkpoint = (p if p.is_dir() else p.parent) / "checkpoint" / "model.zip"
+    if p.is_dir():
+        if (p / "model.zip").is_file():
+            return p / "model.zip"
+        if checkpoint.is_file():
+            print(
+                f"note: sb3:{path}: the run has no final model.zip (it stopped before its end); using its last "
+                f"checkpoint {checkpoint} ({_steps(checkpoint)})",
+                file=sys.stderr,
+            )
+            return checkpoint
+        raise FileNotFoundError(
+            f"sb3 checkpoint not found: the folder {path} has no model.zip nor checkpoint/model.zip"
+        )
     if p.is_file():
         return p
     if p.suffix != ".zip" and p.with_name(p.name + ".zip").is_file():
         return p.with_name(p.name + ".zip")
+    if p.name == "model.zip" and checkpoint.is_file():
+        raise FileNotFoundError(
+            f"sb3 checkpoint not found: {path}; the run in {p.parent} stopped before its end, its last checkpoint is "
+            f"{checkpoint} ({_steps(checkpoint)}): evaluate that (sb3:{checkpoint}, or sb3:{p.parent}, the run "
+            f"folder), or finish the run first (python -m train.ppo ... --out {p.parent} --resume)"
+        )
     raise FileNotFoundError(f"sb3 checkpoint not found: {path}")
+
+
+def _steps(checkpoint: Path) -> str:
+    progress = checkpoint.with_name("progress.json")
+    steps = json.loads(progress.read_text()).get("num_timesteps") if progress.is_file() else None
+    return f"{steps:,} steps" if isinstance(steps, int) else "steps unknown"
 
 
 def _bind(env: Any) -> tuple[Any, bool]:
@@ -372,7 +484,8 @@ class RandomPolicy(Policy):
 
 
 class LawnmowerPolicy(Policy):
-    """A boustrophedon ("lawnmower") sweep of the workspace at full speed, deterministic.
+    """A boustrophedon ("lawnmower") sweep of the workspace at full speed, deterministic (planned in Rust,
+    ``commaware.Lawnmower``; ``planning::lawnmower`` documents the sweep).
 
     At the start of each episode (the observation's ``time`` entry is 0) it plans a serpentine of ``n``
     parallel lanes along the longer side of the workspace, ``s = extent / n`` apart, lane j on the line
@@ -391,72 +504,15 @@ class LawnmowerPolicy(Policy):
 
     def __init__(self, env: Any):
         native, vector = _bind(env)
-        sc = native.scenario.to_dict()
-        self._lo = np.array([sc["x"][0], sc["y"][0]], dtype=np.float64)
-        self._hi = np.array([sc["x"][1], sc["y"][1]], dtype=np.float64)
-        self._u_max = float(sc["u_max"])
-        self._budget = float(sc["max_episode_steps"]) * self._u_max
         self._vector = vector
-        self._n = native.num_envs if vector else 1
-        self._discrete = sc["action_type"] == "discrete"
-        if self._discrete:
-            h, n_speeds = int(sc["n_headings"]), int(sc["n_speeds"])
-            angles = 2.0 * np.pi * np.arange(h) / h
-            speeds = self._u_max * np.arange(1, n_speeds + 1) / n_speeds
-            moves = [(0.0, 0.0)] + [(v * np.cos(a), v * np.sin(a)) for a in angles for v in speeds]
-            self._controls = np.array(moves, dtype=np.float64)
-        self._plans: list[tuple[np.ndarray, np.ndarray] | None] = [None] * self._n
-        self._cursor = np.zeros(self._n)
+        self._mower = commaware.Lawnmower(native.scenario, native.num_envs if vector else 1)
 
     def reset(self, seed: int | Sequence[int] | None = None) -> None:
-        self._plans = [None] * self._n
-        self._cursor = np.zeros(self._n)
+        self._mower.reset()
 
     def plan(self, start: np.ndarray) -> np.ndarray:
         """The sweep's waypoints from ``start`` [m] (the first row is ``start``), shape (k, 2)."""
-        start = np.asarray(start, dtype=np.float64)
-        extent = self._hi - self._lo
-        along = 0 if extent[0] >= extent[1] else 1  # lanes run along the longer axis
-        across = 1 - along
-        best: tuple[float, int, np.ndarray] | None = None
-        max_lanes = max(1, int(np.ceil(extent[across] / (0.5 * self._u_max))))
-        for n in range(1, max_lanes + 1):
-            s = extent[across] / n
-            m = 0.5 * min(s, 0.5 * extent[along])
-            a0, a1 = self._lo[along] + m, self._hi[along] - m
-            lanes = self._lo[across] + s * (np.arange(n) + 0.5)
-            candidates = []
-            for flip_lanes in (False, True):
-                for flip_dir in (False, True):
-                    pts = []
-                    for j, c in enumerate(lanes[::-1] if flip_lanes else lanes):
-                        ends = (a0, a1) if (j % 2 == 0) != flip_dir else (a1, a0)
-                        for e in ends:
-                            p = np.empty(2)
-                            p[along], p[across] = e, c
-                            pts.append(p)
-                    candidates.append(np.array(pts))
-            path = min(candidates, key=lambda w: float(np.linalg.norm(w[0] - start)))
-            way = np.vstack([start, path])
-            length = float(np.sum(np.linalg.norm(np.diff(way, axis=0), axis=1)))
-            gap = abs(length - self._budget)
-            if best is None or gap < best[0]:
-                best = (gap, n, way)
-        assert best is not None
-        return best[2]
-
-    def _point(self, i: int, arc: float) -> np.ndarray:
-        way, cum = self._plans[i]  # type: ignore[misc]
-        total = cum[-1]
-        if total <= 0.0:
-            return way[0]
-        arc = arc % (2.0 * total)
-        if arc > total:  # walking the path back
-            arc = 2.0 * total - arc
-        k = int(np.clip(np.searchsorted(cum, arc, side="right") - 1, 0, len(way) - 2))
-        seg = cum[k + 1] - cum[k]
-        w = 0.0 if seg <= 0.0 else (arc - cum[k]) / seg
-        return way[k] + w * (way[k + 1] - way[k])
+        return self._mower.plan(np.asarray(start, dtype=np.float64))
 
     def predict(
         self,
@@ -465,28 +521,10 @@ class LawnmowerPolicy(Policy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[Any, Any]:
-        robot = np.asarray(observation["robot"], dtype=np.float64).reshape(self._n, 2)
-        time = np.asarray(observation["time"], dtype=np.float64).reshape(self._n)
-        q = self._lo + 0.5 * (robot + 1.0) * (self._hi - self._lo)
-        actions = []
-        for i in range(self._n):
-            if self._plans[i] is None or time[i] == 0.0:
-                way = self.plan(q[i])
-                cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(way, axis=0), axis=1))])
-                self._plans[i] = (way, cum)
-                self._cursor[i] = 0.0
-            self._cursor[i] += self._u_max
-            u = self._point(i, self._cursor[i]) - q[i]
-            norm = float(np.linalg.norm(u))
-            if norm > self._u_max:
-                u *= self._u_max / norm
-            if self._discrete:
-                actions.append(int(np.argmin(np.linalg.norm(self._controls - u, axis=1))))
-            else:
-                actions.append(np.clip(u / self._u_max, -1.0, 1.0).astype(np.float32))
+        actions = self._mower.actions(observation["robot"], observation["time"])
         if self._vector:
-            return np.asarray(actions), state
-        return actions[0], state
+            return actions, state
+        return (int(actions[0]) if actions.ndim == 1 else actions[0]), state
 
 
 class SB3Policy(Policy):
@@ -527,6 +565,7 @@ class SB3Policy(Policy):
                 self.vecnormalize = _eval_copy(vecnormalize)
         else:
             path = _checkpoint_path(str(path))
+            require_sb3(path)
             recorded = read_agent_algo(path)
             if algo is not None and recorded is not None and algo != recorded:
                 raise ValueError(f"sb3 checkpoint {path}: its agent.json names algo {recorded!r}, the spec {algo!r}")

@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import commaware
 import numpy as np
 
 from train.config import ConfigError, TrainConfig, load_config
@@ -37,7 +38,9 @@ from train.config import ConfigError, TrainConfig, load_config
 __all__ = ["Demonstrations", "collect", "fit", "main", "run"]
 
 #: The expert of the issue: the non-myopic planner on the target objective.
-DEFAULT_EXPERT = "nonmyopic:objective=tgt,horizon=12,beam_width=16"
+DEFAULT_EXPERT = (
+    f"nonmyopic:objective=tgt,horizon={commaware.NONMYOPIC_HORIZON},beam_width={commaware.NONMYOPIC_BEAM_WIDTH}"
+)
 
 
 class Demonstrations:
@@ -244,7 +247,8 @@ def run(
     from tqdm import tqdm
 
     from baselines.policies import make_policy
-    from train.callbacks import atomic_write_text, save_agent
+    from baselines.results import write_text
+    from train.callbacks import save_agent
     from train.ppo import build_env, make_model, residual_kwargs
 
     if residual_kwargs(cfg) is not None:
@@ -306,7 +310,7 @@ def run(
         "history": history,
     }
     save_agent(out, model, vecnormalize, None, {"bc_samples": len(data)})
-    atomic_write_text(out / "bc.json", json.dumps(summary, indent=1))
+    write_text(out / "bc.json", json.dumps(summary, indent=1))
     split = f"collect {timing['collect_s']:.0f} s, fit {timing['fit_s']:.0f} s"
     log(f"done: {out / 'model.zip'} ({len(data)} samples, {split})")
     return summary

@@ -8,9 +8,9 @@ holds a model trained on every step it counts, and ``num_timesteps`` is a whole 
 
 from __future__ import annotations
 
+import copy
 import json
-import os
-import tempfile
+import pickle
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,6 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from baselines.residual import AGENT_FILE, Residual
+from baselines.results import atomic_write, write_text
 
 __all__ = [
     "CheckpointCallback",
@@ -29,34 +30,8 @@ __all__ = [
     "TimedVecEnv",
     "TimingCallback",
     "ValidationCallback",
-    "atomic_write_text",
     "save_agent",
 ]
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Writes ``text`` to ``path`` through a temporary file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _atomic_save(path: Path, save: Callable[[str], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        save(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_agent(
@@ -68,16 +43,13 @@ def save_agent(
 ) -> None:
     """``model.zip``, ``vecnormalize.pkl`` (if any), ``agent.json`` (residual spec, algorithm) and ``progress.json``
     (``num_timesteps`` and ``extra``), each atomically; ``progress.json`` last (it marks a complete save)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    _atomic_save(folder / "model.zip", lambda tmp: model.save(tmp))
-    if os.path.exists(folder / "model.zip.zip"):  # pragma: no cover - SB3 appends .zip only without a suffix
-        os.remove(folder / "model.zip.zip")
+    atomic_write(folder / "model.zip", model.save)  # SB3 writes its zip to an open binary file as to a path
     if vecnormalize is not None:
-        _atomic_save(folder / "vecnormalize.pkl", vecnormalize.save)
+        atomic_write(folder / "vecnormalize.pkl", lambda f: pickle.dump(vecnormalize, f))  # = VecNormalize.save
     agent = {"residual": None if residual is None else residual.to_dict(), "algo": type(model).__name__.lower()}
-    atomic_write_text(folder / AGENT_FILE, json.dumps(agent))
+    write_text(folder / AGENT_FILE, json.dumps(agent))
     progress = {"num_timesteps": int(model.num_timesteps), **(extra or {})}
-    atomic_write_text(folder / "progress.json", json.dumps(progress, indent=2))
+    write_text(folder / "progress.json", json.dumps(progress, indent=2))
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -212,7 +184,11 @@ class EpisodeStatsCallback(BaseCallback):
 
 class CheckpointCallback(BaseCallback):
     """Saves ``out/checkpoint/`` (see :func:`save_agent`) every ``freq`` steps, at a rollout start; then calls
-    ``on_save(folder, progress)`` if given (``train.sweep`` reports the checkpoint to Ray Tune there)."""
+    ``on_save(folder, progress)`` if given (``train.sweep`` reports the checkpoint to Tune there).
+
+    :meth:`save_interrupted` (after Ctrl-C) saves the state at the start of the interrupted rollout: the policy
+    does not change while a rollout is collected, so that is a checkpoint like the others (whole rollouts, the
+    VecNormalize statistics of that moment)."""
 
     def __init__(
         self,
@@ -233,23 +209,43 @@ class CheckpointCallback(BaseCallback):
         self.extra = extra
         self.on_save = on_save
         self._last = 0
+        self._rollout_start: int | None = None  # steps at the start of the rollout being collected, None in an update
+        self._stats: Any = None
 
     def _on_training_start(self) -> None:
         self._last = self.model.num_timesteps
 
     def _on_rollout_start(self) -> None:
+        self._rollout_start = int(self.model.num_timesteps)
+        if self.vecnormalize is not None:
+            stats = vars(self.vecnormalize)  # obs_rms only with norm_obs
+            self._stats = {k: copy.deepcopy(stats[k]) for k in ("obs_rms", "ret_rms") if k in stats}
         if self.freq > 0 and self.model.num_timesteps - self._last >= self.freq:
             self.save()
 
-    def save(self) -> None:
+    def _on_rollout_end(self) -> None:
+        self._rollout_start = None  # the PPO update follows: the policy changes
+
+    def save(self, report: bool = True) -> None:
         t0 = time.perf_counter()
         extra = self.extra() if self.extra else None
         save_agent(self.folder, self.model, self.vecnormalize, self.residual, extra)
         self._last = self.model.num_timesteps
-        if self.on_save is not None:
+        if report and self.on_save is not None:
             self.on_save(self.folder, {"num_timesteps": int(self.model.num_timesteps), **(extra or {})})
         if self.timing is not None:
             self.timing.phases["checkpoint"] += time.perf_counter() - t0
+
+    def save_interrupted(self) -> bool:
+        """Saves the state at the start of the interrupted rollout if it is newer than the last checkpoint;
+        False (nothing saved) when the interruption came during a PPO update or before the first rollout."""
+        if self.model is None or self._rollout_start is None or self._rollout_start <= self._last:
+            return False
+        self.model.num_timesteps = self._rollout_start
+        if self.vecnormalize is not None and self._stats is not None:
+            vars(self.vecnormalize).update(self._stats)
+        self.save(report=False)
+        return True
 
     def _on_step(self) -> bool:
         return True
@@ -324,7 +320,7 @@ class ValidationCallback(BaseCallback):
             if spec not in self.reference:
                 chunk = Chunk(self.env_id, spec, tuple(self.seeds), self.scenario, self.overrides)
                 self.reference[spec] = np.array([getattr(r, self.metric) for r in run_chunk(chunk)])
-        atomic_write_text(
+        write_text(
             cache,
             json.dumps({"key": key, "seeds": self.seeds, "values": {k: v.tolist() for k, v in self.reference.items()}}),
         )
@@ -376,7 +372,7 @@ class ValidationCallback(BaseCallback):
         if self.sense * row[self.metric] < self.sense * self.best or not np.isfinite(self.best):
             self.best = row[self.metric]
             save_agent(self.out / "best", self.model, self.vecnormalize, self.residual, {self.metric: self.best})
-        atomic_write_text(self.out / "validation.json", json.dumps(self.history, indent=1))
+        write_text(self.out / "validation.json", json.dumps(self.history, indent=1))
         if self.timing is not None:
             self.timing.phases["validation"] += time.perf_counter() - t0
         return row
@@ -413,6 +409,10 @@ class ProgressBarCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Closes the bar (the end of training, or Ctrl-C: the next line starts on a new line)."""
         if self.bar is not None:
             self.bar.close()
             self.bar = None

@@ -13,7 +13,7 @@ shared by the seeds: Tune's ``constant_grid_search``), and the draws are seeded 
 
 Sweep folder ``STORAGE/NAME`` (default ``runs/sweep/<config stem>``): Tune's experiment state, one folder per
 trial (Tune's ``checkpoint_*``, ``config.yaml`` (the trial's config), ``run/`` (the ``train.ppo`` run folder,
-with ``run/eval/`` the held-out evaluation)), ``sweep.json`` (the sweep's settings), and, written atomically at the
+with ``run/eval/`` the dev evaluation)), ``sweep.json`` (the sweep's settings), and, written atomically at the
 end, ``trials.csv`` (one row per trial), ``summary.csv`` / ``summary.md`` (per search point: mean and 95 %
 bootstrap CI over training seeds of the agent's tr P and of its paired difference to greedy_tot) and
 ``sweep.png``. A trial reports every ``train.ppo`` checkpoint to Tune; ``--resume`` restores a killed sweep
@@ -35,6 +35,7 @@ from typing import Any
 
 import yaml
 
+from baselines.results import write_text
 from baselines.seeds import DEV, VALIDATION
 from train.config import ConfigError, TrainConfig, load_config, parse_config, with_overrides
 
@@ -104,7 +105,7 @@ def param_space(cfg: TrainConfig, search: str, n_seeds: int) -> dict[str, Any]:
 
 def _trial(params: dict[str, Any], settings: Mapping[str, Any]) -> None:
     """One Tune trial: ``train.ppo`` with ``params`` into the trial's ``run/`` (from Tune's checkpoint if it has
-    one), every checkpoint reported to Tune, then the held-out paired evaluation as the final metrics."""
+    one), every checkpoint reported to Tune, then the paired evaluation on dev seeds as the final metrics."""
     from ray import tune
 
     from train.ppo import train
@@ -116,7 +117,7 @@ def _trial(params: dict[str, Any], settings: Mapping[str, Any]) -> None:
     data = with_overrides(settings["config"], {**params, "train.progress_bar": False, "train.out": None})
     data.pop("sweep", None)
     path = trial / "config.yaml"
-    _write_text(path, yaml.safe_dump(data, sort_keys=False))
+    write_text(path, yaml.safe_dump(data, sort_keys=False))
     cfg = load_config(path)
     restored = tune.get_checkpoint()
     if restored is not None:
@@ -144,7 +145,7 @@ def _trial(params: dict[str, Any], settings: Mapping[str, Any]) -> None:
 
 
 def _evaluate(cfg: TrainConfig, run: Path, settings: Mapping[str, Any]) -> dict[str, Any]:
-    """The paired evaluation of ``run/model.zip`` against greedy_tot on the held-out seeds (``run/eval/``)."""
+    """The paired evaluation of ``run/model.zip`` against greedy_tot on the first dev seeds (``run/eval/``)."""
     from baselines.evaluate import ScenarioSpec, evaluate
     from baselines.runner import default_preset
 
@@ -187,12 +188,6 @@ def _eval_workers(settings: Mapping[str, Any]) -> int:
     if int(settings["eval_episodes"]) < EVAL_POOL_EPISODES:
         return 1
     return max(1, int(settings["cpus_per_trial"]))
-
-
-def _write_text(path: Path, text: str) -> None:
-    from baselines.results import atomic_write
-
-    atomic_write(path, lambda f: f.write(text.encode()))
 
 
 def _trial_dirname(trial: Any) -> str:
@@ -284,7 +279,7 @@ def run_sweep(sweep: Sweep, verbose: int = 1) -> list[dict[str, Any]]:
     if sweep.resume:
         tuner = tune.Tuner.restore(str(folder), trainable, resume_errored=True)
     else:
-        _write_text(folder / "sweep.json", json.dumps(settings, indent=2) + "\n")
+        write_text(folder / "sweep.json", json.dumps(settings, indent=2) + "\n")
         searcher = BasicVariantGenerator(constant_grid_search=True, random_state=settings["search_seed"])
         tuner = tune.Tuner(
             trainable,
@@ -352,7 +347,7 @@ def _settings(cfg: TrainConfig, given: Mapping[str, Any]) -> dict[str, Any]:
 
 # --- The summary ---------------------------------------------------------------------------------------------
 
-#: The metrics of a trial (its last report: the held-out evaluation).
+#: The metrics of a trial (its last report: the dev evaluation).
 TRIAL_METRICS = (
     "num_timesteps",
     "total_timesteps",
@@ -431,7 +426,7 @@ def write_summary(folder: Path, trials: Sequence[Mapping[str, Any]], settings: M
     if summary:
         written.append(write_csv(folder / "summary.csv", list(summary[0]), summary))
     text = format_markdown(summary, settings)
-    _write_text(folder / "summary.md", text)
+    write_text(folder / "summary.md", text)
     written.append(folder / "summary.md")
     written.append(write_figure(folder / "sweep.png", _plot(trials, summary)))
     print(text, end="")
@@ -502,7 +497,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=None, help="random draws (default sweep.num_samples)")
     parser.add_argument("--search-seed", type=int, default=None, help="seed of the random draws (default 0)")
     parser.add_argument("--timesteps", type=int, default=None, help="steps per trial (default n_timesteps)")
-    parser.add_argument("--eval-episodes", type=int, default=None, help="held-out episodes per trial (default 100)")
+    parser.add_argument("--eval-episodes", type=int, default=None, help="dev episodes per trial (default 100)")
     parser.add_argument("--storage", default="runs/sweep", help="folder of sweeps (shared by every node of a cluster)")
     parser.add_argument("--name", default=None, help="sweep name, the folder STORAGE/NAME (default: config stem)")
     parser.add_argument("--resume", action="store_true", help="restore a killed sweep and finish its trials")

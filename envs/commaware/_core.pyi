@@ -1,6 +1,6 @@
 """Type stubs of the extension module commaware._core (checked by mypy.stubtest)."""
 
-from typing import Any, final
+from typing import Any, Final, Literal, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -303,6 +303,15 @@ def planner_candidates(
 ) -> NDArray[np.float64]: ...
 
 # ---- sim ----
+# The planners' defaults, defined once in the Rust core (`planning::HorizonConfig`); the Literal
+# types make stubtest check the values.
+#: H of the receding-horizon (``nonmyopic``) planner.
+NONMYOPIC_HORIZON: Final[Literal[12]]
+#: B, the paths its beam search keeps per step (also ``planner_action``'s default ``beam_width``).
+NONMYOPIC_BEAM_WIDTH: Final[Literal[16]]
+#: ``planner_action``'s default ``horizon``: 1, the greedy planner.
+GREEDY_HORIZON: Final[Literal[1]]
+
 @final
 class Scenario:
     """A validated scenario: a preset plus keyword overrides (every key of ``Scenario.keys()``)."""
@@ -310,6 +319,9 @@ class Scenario:
     def __new__(cls, preset: str = ..., **overrides: Any) -> Scenario: ...
     @staticmethod
     def presets() -> list[str]: ...
+    @staticmethod
+    def default_preset(task: str) -> str:
+        """The preset an environment of ``task`` uses when none is named."""
     @staticmethod
     def keys() -> list[str]: ...
     def to_dict(self) -> dict[str, Any]: ...
@@ -331,9 +343,12 @@ class Sim:
     def step(self, action: ArrayLike) -> tuple[dict[str, NDArray[np.float32]], float, bool, bool, dict[str, Any]]: ...
     def observation_bounds(self) -> dict[str, tuple[NDArray[np.float32], NDArray[np.float32]]]: ...
     def planner_action(
-        self, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16
-    ) -> NDArray[np.float32] | int: ...
+        self, objective: str, gamma: float | None = None, horizon: int | None = None, beam_width: int | None = None
+    ) -> NDArray[np.float32] | int:
+        """``horizon`` None: ``GREEDY_HORIZON``; ``beam_width`` None: ``NONMYOPIC_BEAM_WIDTH``."""
     def render_state(self) -> dict[str, Any]: ...
+    def target(self) -> NDArray[np.float64]: ...
+    def trajectory(self) -> NDArray[np.float64]: ...
 
 @final
 class BatchSim:
@@ -358,14 +373,34 @@ class BatchSim:
     ]: ...
     def observation_bounds(self) -> dict[str, tuple[NDArray[np.float32], NDArray[np.float32]]]: ...
     def planner_action(
-        self, index: int, objective: str, gamma: float | None = None, horizon: int = 1, beam_width: int = 16
+        self,
+        index: int,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int | None = None,
+        beam_width: int | None = None,
     ) -> NDArray[np.float32] | int: ...
     def planner_actions(
         self,
         objective: str,
         gamma: float | None = None,
-        horizon: int = 1,
-        beam_width: int = 16,
+        horizon: int | None = None,
+        beam_width: int | None = None,
         indices: ArrayLike | None = None,
     ) -> NDArray[np.float32] | NDArray[np.int64]: ...
     def render_state(self, index: int) -> dict[str, Any]: ...
+
+@final
+class Lawnmower:
+    """The lawnmower planner of ``num_envs`` robots of one scenario: a boustrophedon sweep sized to the
+    episode (``max_episode_steps * u_max``), planned at each episode start (``time`` = 0)."""
+
+    def __new__(cls, scenario: Scenario, num_envs: int = 1) -> Lawnmower: ...
+    @property
+    def num_envs(self) -> int: ...
+    def reset(self) -> None: ...
+    def plan(self, start: ArrayLike) -> NDArray[np.float64]:
+        """The sweep's waypoints from ``start`` (2,) [m], float64 (k, 2); the first row is ``start``."""
+    def actions(self, robot: ArrayLike, time: ArrayLike) -> NDArray[np.float32] | NDArray[np.int64]:
+        """The actions from the observations' ``robot`` (num_envs x 2 entries) and ``time`` (num_envs): float32
+        (num_envs, 2), or int64 (num_envs,) for a discrete action space."""
