@@ -6,12 +6,15 @@ median and 90th percentile over every decision, with k growing from 100 to ~300 
 planner (horizon 1) evaluates 65 candidates plus up to 64 refinement probes; the beam search
 ``n_candidates + B (H - 1) (n_headings + 1)`` step values.
 
-The second table is the batch of a training run: the planner's action of each of 16 sub-envs of a native vector
+The third table is the batch of a training run: the planner's action of each of 16 sub-envs of a native vector
 env (the ``nonmyopic`` defaults of H and B), as one ``planner_actions`` call on the batch's threads against
 ``planner_action(i)`` called per sub-env from Python (in a loop, or on a 2-thread pool as the residual wrappers of
 ``train/`` do).
 
-Usage: ``python -m benchmarks.bench_horizon [--quick]`` (prints the section).
+The second table times H = 12 with B = 16, 64 and 256 at the same states (interleaved), the ratio that the
+frontier study (``benchmarks/frontier.py``) needs. ``--beams`` prints that table alone.
+
+Usage: ``python -m benchmarks.bench_horizon [--quick] [--beams]`` (prints the section).
 """
 
 from __future__ import annotations
@@ -40,6 +43,48 @@ def decision_times(scenario: str, horizon: int, beam: int, episodes: int) -> np.
             times.append(time.perf_counter() - t0)
             env.step(action)
     return np.array(times) * 1e3
+
+
+#: The beams of the frontier's question (issue 18): H = 12 and B = 16 (the default), 64, 256.
+BEAMS = [(12, 16), (12, 64), (12, 256)]
+
+
+def interleaved_times(scenario: str, episodes: int, every: int) -> dict[tuple[int, int], np.ndarray]:
+    """ms per decision of each of ``BEAMS`` at the same states: episodes driven by the default planner, and at
+    every ``every``-th step one decision of each (H, B) in turn (the order rotating), so the ratios share states
+    and machine load."""
+    import gymnasium as gym
+
+    env = gym.make("commaware/TargetTracking-v0", scenario=scenario)
+    times: dict[tuple[int, int], list[float]] = {hb: [] for hb in BEAMS}
+    n = 0
+    for seed in range(10000, 10000 + episodes):
+        env.reset(seed=seed)
+        for t in range(200):
+            if t % every == 0:
+                for hb in BEAMS[n % len(BEAMS) :] + BEAMS[: n % len(BEAMS)]:
+                    t0 = time.perf_counter()
+                    env.unwrapped.planner_action("tgt", horizon=hb[0], beam_width=hb[1])
+                    times[hb].append(time.perf_counter() - t0)
+                n += 1
+            env.step(env.unwrapped.planner_action("tgt", horizon=DEFAULT[0], beam_width=DEFAULT[1]))
+    return {hb: np.array(v) * 1e3 for hb, v in times.items()}
+
+
+def interleaved_table(episodes: int, every: int) -> list[str]:
+    lines = [
+        f"\nWide beams at the same states ({episodes} episodes driven by the default planner, one decision of each "
+        f"(H, B) in turn at every {every}th step; ms per decision including the Python call):\n",
+        "| scenario | H | B | median [ms] | p90 [ms] | vs B 16 (median) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for scenario in ("paper_tracking", "tracking_orbit"):
+        t = interleaved_times(scenario, episodes, every)
+        base = float(np.median(t[BEAMS[0]]))
+        for (h, b), v in t.items():
+            med = float(np.median(v))
+            lines.append(f"| {scenario} | {h} | {b} | {med:.2f} | {np.percentile(v, 90):.2f} | {med / base:.1f}x |")
+    return lines
 
 
 def batch_times(threads: int, mode: str, steps: int, n: int = 16) -> float:
@@ -94,6 +139,7 @@ def run(quick: bool) -> str:
             med = float(np.median(t))
             base = base or med
             lines.append(f"| {scenario} | {h} | {b} | {med:.2f} | {np.percentile(t, 90):.2f} | {med / base:.1f}x |")
+    lines += interleaved_table(1 if quick else 3, 10 if quick else 4)
     steps = 10 if quick else 60
     lines += [
         f"\nA batch of 16 sub-envs (paper_tracking, H = {DEFAULT[0]}, B = {DEFAULT[1]}), ms per batch of 16 actions "
@@ -113,4 +159,7 @@ def run(quick: bool) -> str:
 
 
 if __name__ == "__main__":
-    print(run(quick="--quick" in sys.argv))
+    if "--beams" in sys.argv:
+        print("\n".join(interleaved_table(1 if "--quick" in sys.argv else 3, 10 if "--quick" in sys.argv else 4)))
+    else:
+        print(run(quick="--quick" in sys.argv))

@@ -40,6 +40,11 @@ def cases() -> list[dict[str, Any]]:
     out.append({"env_id": "commaware/CommAware-v0", "scenario": "tracking_wall", "actions": "fixed", "discrete": True})
     out.append({"env_id": "commaware/CommAware-v0", "scenario": "paper_tracking", "actions": "planner:tot"})
     out.append({"env_id": "commaware/ChannelLearning-v0", "scenario": None, "actions": "planner:chnl"})
+    # The receding-horizon planner (beam search): planner:<objective>:<horizon>:<beam_width>.
+    out.append({"env_id": "commaware/TargetTracking-v0", "scenario": "paper_tracking", "actions": "planner:tgt:12:16"})
+    out.append({"env_id": "commaware/TargetTracking-v0", "scenario": "tracking_orbit", "actions": "planner:tgt:12:64"})
+    out.append({"env_id": "commaware/CommAware-v0", "scenario": "paper_tracking", "actions": "planner:tot:6:16"})
+    out.append({"env_id": "commaware/ChannelLearning-v0", "scenario": None, "actions": "planner:chnl:6:16"})
     return out
 
 
@@ -84,7 +89,9 @@ def digest(case: dict[str, Any], seed: int, steps: int = STEPS) -> str:
     update(obs, info)
     for t in range(steps):
         if case["actions"].startswith("planner:"):
-            action = env.planner_action(case["actions"].split(":", 1)[1])
+            objective, *hb = case["actions"].split(":")[1:]
+            search = {"horizon": int(hb[0]), "beam_width": int(hb[1])} if hb else {}
+            action = env.planner_action(objective, **search)
         elif case.get("discrete"):
             action = np.int64((7 * t + 3 * seed) % env.action_space.n)
         else:  # a fixed, library-independent sequence of actions (no RNG whose stream could change)
