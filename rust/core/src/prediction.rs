@@ -1170,32 +1170,71 @@ impl ChannelPredictor {
     /// variances do not depend on the measured values, so this is exact: it equals the
     /// variance after `add`ing the path with any values. A path point whose variance given the
     /// earlier ones is already 0 (measured, no nugget) adds nothing and is skipped.
-    /// O(n^2 k + n^3) for a path of n points.
+    /// O(n^2 k + n^3) for a path of n points; a search that extends paths one point at a time
+    /// keeps each path's [`PathFactor`] instead (O(n k + n^2) per extension, the same bits).
     pub fn variance_after_path(&self, q: &PointBelief, path: &[&PointBelief]) -> f64 {
-        let Ok(m) = self.model() else { return f64::NAN };
-        let noise = m.tau * m.alpha_db2;
-        // Rows of the Cholesky factor of C_PP + noise I over the accepted path points.
-        let mut kept: Vec<&PointBelief> = Vec::with_capacity(path.len());
-        let mut rows: Vec<Vec<f64>> = Vec::with_capacity(path.len());
-        let solve = |rows: &[Vec<f64>], c: &mut [f64]| {
-            for (i, row) in rows.iter().enumerate() {
-                let s: f64 = row[..i].iter().zip(&c[..i]).map(|(l, x)| l * x).sum();
-                c[i] = (c[i] - s) / row[i];
-            }
-        };
-        for p in path {
-            let mut c: Vec<f64> = kept.iter().map(|k| self.posterior_cov(k, p)).collect();
-            solve(&rows, &mut c);
-            let d2 = p.var_db2 + noise - c.iter().map(|x| x * x).sum::<f64>();
-            if d2 > 1e-10 * m.alpha_db2 {
-                c.push(d2.sqrt());
-                rows.push(c);
-                kept.push(p);
-            }
+        if self.model.is_none() {
+            return f64::NAN;
         }
-        let mut c: Vec<f64> = kept.iter().map(|k| self.posterior_cov(k, q)).collect();
-        solve(&rows, &mut c);
-        (q.var_db2 - c.iter().map(|x| x * x).sum::<f64>()).max(0.0)
+        let mut factor = PathFactor::default();
+        let mut c = Vec::with_capacity(path.len());
+        for (i, p) in path.iter().enumerate() {
+            c.clear();
+            c.extend(factor.kept().iter().map(|&j| self.posterior_cov(path[j], p)));
+            let (_, sum_sq) = self.variance_given_factor(&factor, p, &mut c);
+            self.extend_path_factor(&mut factor, i, p, &c, sum_sq);
+        }
+        c.clear();
+        c.extend(factor.kept().iter().map(|&j| self.posterior_cov(path[j], q)));
+        self.variance_given_factor(&factor, q, &mut c).0
+    }
+
+    /// One step of [`variance_after_path`](Self::variance_after_path): given the factor of a
+    /// path and `c` = C_k(p_j, q) for its accepted points `factor.kept()` (in that order),
+    /// solves `c <- L^-1 c` in place and returns (the variance at `q` after the path [dB^2],
+    /// |L^-1 c|^2 [dB^2]).
+    pub fn variance_given_factor(&self, factor: &PathFactor, q: &PointBelief, c: &mut [f64]) -> (f64, f64) {
+        assert_eq!(c.len(), factor.kept.len(), "variance_given_factor: one covariance per accepted point");
+        for i in 0..c.len() {
+            let row = &factor.rows[i * (i + 1) / 2..][..=i];
+            let s: f64 = row[..i].iter().zip(&c[..i]).map(|(l, x)| l * x).sum();
+            c[i] = (c[i] - s) / row[i];
+        }
+        let sum_sq = c.iter().map(|x| x * x).sum::<f64>();
+        ((q.var_db2 - sum_sq).max(0.0), sum_sq)
+    }
+
+    /// Appends the point `q` (the caller's index `index`) to the path of `factor`, given `c`
+    /// and `sum_sq` from [`variance_given_factor`](Self::variance_given_factor) of this factor:
+    /// kept only if its variance given the accepted points (plus the nugget) exceeds
+    /// 1e-10 alpha, as in [`variance_after_path`](Self::variance_after_path).
+    pub fn extend_path_factor(&self, factor: &mut PathFactor, index: usize, q: &PointBelief, c: &[f64], sum_sq: f64) {
+        let Ok(m) = self.model() else { return };
+        let d2 = q.var_db2 + m.tau * m.alpha_db2 - sum_sq;
+        if d2 > 1e-10 * m.alpha_db2 {
+            factor.rows.extend_from_slice(c);
+            factor.rows.push(d2.sqrt());
+            factor.kept.push(index);
+        }
+    }
+}
+
+/// The Cholesky factor of `C_PP + noise I` over the accepted points of a path (posterior
+/// covariances of [`PointBelief`]s of one predictor state), extended one point at a time by
+/// [`ChannelPredictor::extend_path_factor`]; empty for the empty path.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PathFactor {
+    /// The caller's indices of the accepted points, in path order.
+    kept: Vec<usize>,
+    /// Rows of the factor, packed (row i, of i + 1 entries, at i (i + 1) / 2).
+    rows: Vec<f64>,
+}
+
+impl PathFactor {
+    /// The caller's indices of the path points the factor holds (a point whose variance given
+    /// the earlier ones was already 0 is not held), in path order.
+    pub fn kept(&self) -> &[usize] {
+        &self.kept
     }
 }
 

@@ -15,8 +15,9 @@
 use super::greedy::{Plan, PlannerConfig, candidate_controls, heading, plan, polar, step};
 use super::objectives::{Evaluator, Objective, PlanContext};
 use crate::error::{CoreError, Result, check_all_finite};
-use crate::geometry::Point;
-use crate::prediction::PointBelief;
+use crate::geometry::{Point, Workspace};
+use crate::prediction::{ChannelPredictor, PathFactor, PointBelief};
+use std::collections::HashMap;
 
 /// Configuration of the receding-horizon planner ([`plan_horizon`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,7 +65,7 @@ impl Default for HorizonConfig {
     }
 }
 
-/// A partial path of the beam search.
+/// A path of the beam.
 #[derive(Debug, Clone)]
 struct PathNode {
     /// Position after the last step [m].
@@ -73,8 +74,88 @@ struct PathNode {
     first: usize,
     /// Sum of the step values so far.
     value: f64,
-    /// Belief points measured along the path (indices into the decision's cache), in order.
-    path: Vec<usize>,
+    /// J_chnl only: the factor of the path's belief points (indices into [`BeliefTable`]).
+    factor: PathFactor,
+}
+
+/// A one-step extension of a beam path, in expansion order.
+#[derive(Debug, Clone, Copy)]
+struct Child {
+    /// Rank of the parent in the beam.
+    parent: usize,
+    /// Index of the control in this step's move set.
+    control: usize,
+    /// Position [m].
+    pos: Point,
+    /// Its belief point's index in the [`BeliefTable`].
+    cell: usize,
+    /// Parent's value plus the step value.
+    value: f64,
+    /// J_chnl only: where its solved covariances start in the step's scratch, and their |.|^2.
+    solved: usize,
+    sum_sq: f64,
+}
+
+/// The belief points met by one decision (the truth cells' centres, [`PlanContext::cells`], or
+/// the positions themselves), each with its belief and P(connected) computed once: they depend
+/// on the cell only, not on the path or the step.
+struct BeliefTable<'a> {
+    cells: Option<&'a Workspace>,
+    /// Table index of each cell of `cells` (`usize::MAX`: not met yet).
+    by_cell: Vec<usize>,
+    /// Table index of a belief point outside `cells` (or without cells), by its bits.
+    by_bits: HashMap<[u64; 2], usize>,
+    points: Vec<Point>,
+    beliefs: Vec<PointBelief>,
+    p_connected: Vec<f64>,
+    /// C_k(a, b) of pairs of table indices (J_chnl only).
+    cov: HashMap<(usize, usize), f64>,
+}
+
+impl<'a> BeliefTable<'a> {
+    fn new(ctx: &PlanContext<'a>) -> Self {
+        Self {
+            cells: ctx.cells,
+            by_cell: vec![usize::MAX; ctx.cells.map_or(0, Workspace::n_cells)],
+            by_bits: HashMap::new(),
+            points: Vec::new(),
+            beliefs: Vec::new(),
+            p_connected: Vec::new(),
+            cov: HashMap::new(),
+        }
+    }
+
+    /// The table index of position `q`'s belief point ([`Evaluator::belief_point`]), added if new.
+    fn index(&mut self, q: Point) -> usize {
+        let n = self.points.len();
+        if let Some(ws) = self.cells
+            && let Some(c) = ws.cell_of(q)
+        {
+            if self.by_cell[c] == usize::MAX {
+                self.by_cell[c] = n;
+                self.points.push(ws.cell_center(c));
+            }
+            return self.by_cell[c];
+        }
+        *self.by_bits.entry([q[0].to_bits(), q[1].to_bits()]).or_insert_with(|| {
+            self.points.push(q);
+            n
+        })
+    }
+
+    /// Beliefs and P(connected) of the points added since the last call.
+    fn fetch(&mut self, ev: &Evaluator<'_>, predictor: &ChannelPredictor) -> Result<()> {
+        let new = predictor.point_beliefs(&self.points[self.beliefs.len()..])?;
+        self.p_connected.extend(new.iter().map(|b| ev.connection_probability(b.mean_db, b.var_db2)));
+        self.beliefs.extend(new);
+        Ok(())
+    }
+
+    /// C_k(a, b) of two table points, computed once per decision.
+    fn cov(&mut self, predictor: &ChannelPredictor, a: usize, b: usize) -> f64 {
+        let beliefs = &self.beliefs;
+        *self.cov.entry((a, b)).or_insert_with(|| predictor.posterior_cov(&beliefs[a], &beliefs[b]))
+    }
 }
 
 /// The non-myopic (receding-horizon) planner: the first control of the H-step path that
@@ -103,6 +184,12 @@ struct PathNode {
 ///   the search is exhaustive for the objectives whose step value depends only on the
 ///   position and the step (`Tgt`, `Unaware`); with `Chnl`/`Tot` it is a heuristic.
 /// - `horizon = 1` is exactly [`plan`] (with its refinement).
+/// - Cost: what depends only on the belief point is computed once per decision, not per path
+///   (its [`PointBelief`], P(connected), the posterior covariance of each pair of points), and
+///   each beam path keeps the factor of its belief points ([`PathFactor`]), so a child costs
+///   one sensing term plus, for J_chnl, one row against its parent's factor (O(n k + n^2)
+///   instead of the O(n^2 k + n^3) of conditioning on the path from scratch). The results are
+///   those of the from-scratch search bit for bit (the tests keep it as the reference).
 ///
 /// `Plan::value` is the chosen path's value, `Plan::candidate` its first control's index,
 /// `Plan::evaluations` the number of step values computed.
@@ -140,21 +227,24 @@ pub fn plan_horizon(
     let needs_belief = objective != Objective::Unaware;
     let wants_chnl = matches!(objective, Objective::Chnl | Objective::Tot { .. });
 
-    // Beliefs of the belief points met so far, keyed by the point's bits.
-    let mut cache: Vec<PointBelief> = Vec::new();
-    let mut index: std::collections::HashMap<[u64; 2], usize> = std::collections::HashMap::new();
-    let key = |p: Point| [p[0].to_bits(), p[1].to_bits()];
-    let mut beam = vec![PathNode { pos: ctx.robot, first: usize::MAX, value: 0.0, path: Vec::new() }];
+    let predictor = ctx.predictor;
+    let mut table = BeliefTable::new(ctx);
+    let mut beam = vec![PathNode { pos: ctx.robot, first: usize::MAX, value: 0.0, factor: PathFactor::default() }];
+    let mut children: Vec<Child> = Vec::new();
+    let mut solved: Vec<f64> = Vec::new();
+    // Per table index: the best child ending there in this step (usize::MAX: none yet).
+    let mut best_at: Vec<usize> = Vec::new();
+    let mut ends: Vec<usize> = Vec::new();
     let mut evaluations = 0;
     for (h, target) in targets.iter().enumerate() {
         let controls = if h == 0 { &first_controls } else { &later_controls };
-        // Children in expansion order (parent rank, then control index).
-        let mut children: Vec<(usize, usize, Point)> = Vec::new();
-        for (b, node) in beam.iter().enumerate() {
-            for (c, u) in controls.iter().enumerate() {
-                let p = step(node.pos, *u);
-                if ev.admissible(p) {
-                    children.push((b, c, p));
+        children.clear();
+        for (parent, node) in beam.iter().enumerate() {
+            for (control, u) in controls.iter().enumerate() {
+                let pos = step(node.pos, *u);
+                if ev.admissible(pos) {
+                    let cell = table.index(pos);
+                    children.push(Child { parent, control, pos, cell, value: 0.0, solved: 0, sum_sq: 0.0 });
                 }
             }
         }
@@ -164,49 +254,78 @@ pub fn plan_horizon(
                 ctx.robot
             )));
         }
-        let belief_pts: Vec<Point> = children.iter().map(|&(_, _, p)| ev.belief_point(p)).collect();
         if needs_belief {
-            let mut new_pts = Vec::new();
-            for bp in &belief_pts {
-                if let std::collections::hash_map::Entry::Vacant(e) = index.entry(key(*bp)) {
-                    e.insert(cache.len() + new_pts.len());
-                    new_pts.push(*bp);
-                }
-            }
-            cache.extend(ctx.predictor.point_beliefs(&new_pts)?);
+            table.fetch(&ev, predictor)?;
         }
-        let mut scored: Vec<PathNode> = Vec::with_capacity(children.len());
-        for (&(b, c, p), bp) in children.iter().zip(&belief_pts) {
-            let parent = &beam[b];
-            let mut path = parent.path.clone();
-            let (mean, var, chnl_var) = if needs_belief {
-                let i = index[&key(*bp)];
-                let pb = &cache[i];
+        solved.clear();
+        for child in &mut children {
+            let parent = &beam[child.parent];
+            let (p_connected, chnl_var) = if needs_belief {
                 let chnl_var = if wants_chnl {
-                    let refs: Vec<&PointBelief> = parent.path.iter().map(|&j| &cache[j]).collect();
-                    ctx.predictor.variance_after_path(pb, &refs)
+                    // J_chnl after the parent's path: one new row against its factor.
+                    child.solved = solved.len();
+                    for &j in parent.factor.kept() {
+                        let c = table.cov(predictor, j, child.cell);
+                        solved.push(c);
+                    }
+                    let (var, sum_sq) = predictor.variance_given_factor(
+                        &parent.factor,
+                        &table.beliefs[child.cell],
+                        &mut solved[child.solved..],
+                    );
+                    child.sum_sq = sum_sq;
+                    var
                 } else {
-                    pb.var_db2
+                    table.beliefs[child.cell].var_db2
                 };
-                path.push(i);
-                (pb.mean_db, pb.var_db2, chnl_var)
+                (table.p_connected[child.cell], chnl_var)
             } else {
-                (f64::NAN, f64::NAN, f64::NAN)
+                (f64::NAN, f64::NAN)
             };
-            let v = ev.pointwise(p, *target, mean, var, chnl_var).normalized;
+            let v = ev.pointwise_connected(child.pos, *target, p_connected, chnl_var).normalized;
             if !v.is_finite() {
-                return Err(CoreError::InvalidState(format!("the objective is not finite at {p:?}: {v}")));
+                return Err(CoreError::InvalidState(format!("the objective is not finite at {:?}: {v}", child.pos)));
             }
-            let first = if h == 0 { c } else { parent.first };
-            scored.push(PathNode { pos: p, first, value: parent.value + v, path });
+            child.value = parent.value + v;
         }
-        evaluations += scored.len();
-        // A stable sort: ties keep the expansion order. Then the best per end cell, then the best B.
-        let mut ranked: Vec<(PathNode, [u64; 2])> =
-            scored.into_iter().zip(belief_pts.iter().map(|p| key(*p))).collect();
-        ranked.sort_by(|a, b| b.0.value.total_cmp(&a.0.value));
-        let mut seen = std::collections::HashSet::new();
-        beam = ranked.into_iter().filter(|(_, k)| seen.insert(*k)).map(|(node, _)| node).take(hz.beam_width).collect();
+        evaluations += children.len();
+        // The best child per end cell (ties: the first in expansion order), then the best B, in
+        // the order (value descending, expansion order): a stable sort of all children by value,
+        // the first per cell, then the first B.
+        best_at.resize(table.points.len(), usize::MAX);
+        ends.clear();
+        for (i, child) in children.iter().enumerate() {
+            let slot = &mut best_at[child.cell];
+            if *slot == usize::MAX {
+                ends.push(child.cell);
+                *slot = i;
+            } else if child.value.total_cmp(&children[*slot].value) == std::cmp::Ordering::Greater {
+                *slot = i;
+            }
+        }
+        let mut kept: Vec<usize> = ends.iter().map(|&c| std::mem::replace(&mut best_at[c], usize::MAX)).collect();
+        let order = |a: &usize, b: &usize| children[*b].value.total_cmp(&children[*a].value).then(a.cmp(b));
+        if kept.len() > hz.beam_width {
+            kept.select_nth_unstable_by(hz.beam_width - 1, order);
+            kept.truncate(hz.beam_width);
+        }
+        kept.sort_unstable_by(order);
+        beam = kept
+            .iter()
+            .map(|&i| {
+                let child = &children[i];
+                let parent = &beam[child.parent];
+                let mut factor = PathFactor::default();
+                if wants_chnl {
+                    factor.clone_from(&parent.factor);
+                    let n = parent.factor.kept().len();
+                    let c = &solved[child.solved..child.solved + n];
+                    predictor.extend_path_factor(&mut factor, child.cell, &table.beliefs[child.cell], c, child.sum_sq);
+                }
+                let first = if h == 0 { child.control } else { parent.first };
+                PathNode { pos: child.pos, first, value: child.value, factor }
+            })
+            .collect();
     }
     let best = &beam[0];
     let u = first_controls[best.first];
@@ -214,10 +333,14 @@ pub fn plan_horizon(
 }
 
 #[cfg(test)]
+mod reference;
+
+#[cfg(test)]
 mod tests {
     use super::super::fixtures::{COARSE, ctx, predictor, ws};
     use super::*;
     use crate::planning::max_info_trace;
+    use crate::prediction::{ChannelPredictor, PredictorConfig};
     use crate::tracking::{Mat2, SensingModel};
     use approx::assert_relative_eq;
 
@@ -318,5 +441,54 @@ mod tests {
                 assert!(narrow.value <= plan.value * (1.0 + 1e-12), "{obj:?}");
             }
         }
+    }
+
+    #[test]
+    fn the_search_is_the_first_version_bit_for_bit() {
+        // The per-decision tables (beliefs, P(connected), covariances, path factors) change no
+        // bit: every objective, beams from 1 path to wider than the children, with and without
+        // truth cells (coarser and finer than a step), theta known or estimated, with a nugget,
+        // robots next to the obstacle and the workspace's edge, the target moving by A.
+        let ws = ws();
+        let fine = ws.regrid(100, 100).unwrap();
+        let s = SensingModel::DEFAULT;
+        let mut nugget = predictor(false, 60);
+        let (pts, y) = nugget.measurements();
+        let (pts, y) = (pts.to_vec(), y.to_vec());
+        nugget = ChannelPredictor::new(PredictorConfig { noise_var_db2: 0.3, ..*nugget.config() }).unwrap();
+        nugget.fit(&pts, &y).unwrap();
+        let preds = [predictor(true, 40), predictor(false, 90), nugget];
+        let objectives = [Objective::Tgt, Objective::Tot { gamma: 0.4 }, Objective::Chnl, Objective::Unaware];
+        let robots = [[24.0, 22.0], [9.5, 12.0], [1.0, 48.5], [31.5, 31.0]];
+        let searches = [(2, 1), (3, 4), (6, 16), (12, 16), (5, 64), (3, 4096)];
+        let (mut compared, mut case) = (0, 0);
+        for (pi, p) in preds.iter().enumerate() {
+            for (ri, robot) in robots.iter().enumerate() {
+                for cells in [None, Some(&ws), Some(&fine)] {
+                    let mut c = ctx(&ws, p, &s, *robot, Some([27.0 - ri as f64, 25.0]));
+                    c.cells = cells;
+                    c.target_a = (ri % 2 == 0).then_some([[0.9, -0.2], [0.25, 0.95]]);
+                    for obj in objectives {
+                        for _ in 0..2 {
+                            let (h, b) = searches[case % searches.len()];
+                            let cfg = if case % 4 < 2 { PlannerConfig::DEFAULT } else { COARSE };
+                            case += 1;
+                            let hz = HorizonConfig { horizon: h, beam_width: b };
+                            let new = plan_horizon(&c, obj, &cfg, &hz);
+                            let old = reference::plan_horizon_reference(&c, obj, &cfg, &hz);
+                            match (new, old) {
+                                (Ok(n), Ok(o)) => {
+                                    assert_eq!((n.u, n.candidate, n.evaluations), (o.u, o.candidate, o.evaluations));
+                                    assert_eq!(n.value.to_bits(), o.value.to_bits(), "{obj:?} {hz:?} {pi} {ri}");
+                                    compared += 1;
+                                }
+                                (n, o) => assert_eq!(n.unwrap_err().to_string(), o.unwrap_err().to_string()),
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(compared > 250, "{compared}");
     }
 }

@@ -345,6 +345,28 @@ impl<'a> Evaluator<'a> {
         var_db2: f64,
         chnl_var_db2: f64,
     ) -> ObjectiveValue {
+        let p_connected = match self.objective {
+            Objective::Tgt | Objective::Tot { .. } => self.connection_probability(mean_db, var_db2),
+            _ => f64::NAN,
+        };
+        self.pointwise_connected(q, target, p_connected, chnl_var_db2)
+    }
+
+    /// Prob{connected} = Q((T - mean) / sd) of a belief (`mean_db` [dB], `var_db2` [dB^2]).
+    pub(super) fn connection_probability(&self, mean_db: f64, var_db2: f64) -> f64 {
+        probability_above(mean_db, var_db2, self.ctx.threshold_db)
+    }
+
+    /// [`Self::pointwise`] given P(connected) at q's belief point
+    /// ([`Self::connection_probability`], read by `Tgt` and `Tot` only): the beam search
+    /// computes it once per belief point and decision.
+    pub(super) fn pointwise_connected(
+        &self,
+        q: Point,
+        target: Point,
+        p_connected: f64,
+        chnl_var_db2: f64,
+    ) -> ObjectiveValue {
         let out = |raw: f64, normalized: f64| ObjectiveValue { raw, normalized };
         let info = || self.ctx.sensing.info_trace(q, target);
         match self.objective {
@@ -352,7 +374,7 @@ impl<'a> Evaluator<'a> {
             Objective::Chnl => out(chnl_var_db2, chnl_var_db2 / self.alpha_db2),
             Objective::Tgt | Objective::Tot { .. } => {
                 let gamma = if let Objective::Tot { gamma } = self.objective { gamma } else { 0.0 };
-                let j = probability_above(mean_db, var_db2, self.ctx.threshold_db) * info();
+                let j = p_connected * info();
                 out(j + gamma * chnl_var_db2, j / self.tr_max + gamma * chnl_var_db2 / self.alpha_db2)
             }
             Objective::ChnlOptimal => out(f64::NAN, f64::NAN),

@@ -562,3 +562,58 @@ fn variance_after_path_equals_adding_the_path_with_any_values() {
         assert_relative_eq!(p.posterior_cov(qb, qb), v0, max_relative = 1e-12);
     }
 }
+
+/// `variance_after_path` as first written (each point of the path conditioned from scratch),
+/// the reference of the one built on `PathFactor`.
+fn variance_after_path_as_first_written(p: &ChannelPredictor, q: &PointBelief, path: &[&PointBelief]) -> f64 {
+    let m = p.model().unwrap();
+    let noise = m.tau * m.alpha_db2;
+    let mut kept: Vec<&PointBelief> = Vec::with_capacity(path.len());
+    let mut rows: Vec<Vec<f64>> = Vec::with_capacity(path.len());
+    let solve = |rows: &[Vec<f64>], c: &mut [f64]| {
+        for (i, row) in rows.iter().enumerate() {
+            let s: f64 = row[..i].iter().zip(&c[..i]).map(|(l, x)| l * x).sum();
+            c[i] = (c[i] - s) / row[i];
+        }
+    };
+    for pt in path {
+        let mut c: Vec<f64> = kept.iter().map(|k| p.posterior_cov(k, pt)).collect();
+        solve(&rows, &mut c);
+        let d2 = pt.var_db2 + noise - c.iter().map(|x| x * x).sum::<f64>();
+        if d2 > 1e-10 * m.alpha_db2 {
+            c.push(d2.sqrt());
+            rows.push(c);
+            kept.push(pt);
+        }
+    }
+    let mut c: Vec<f64> = kept.iter().map(|k| p.posterior_cov(k, q)).collect();
+    solve(&rows, &mut c);
+    (q.var_db2 - c.iter().map(|x| x * x).sum::<f64>()).max(0.0)
+}
+
+#[test]
+fn variance_after_path_by_path_factors_is_the_first_version_bit_for_bit() {
+    // Paths of 12 points with measured and repeated ones, every configuration (nugget or not):
+    // extending one factor point by point gives the bits of conditioning on the whole path.
+    let mut rng = crate::rng::stream(3, crate::rng::Stream::Sensing);
+    for cfg in all_configs() {
+        let p = fitted(cfg, 11, 30);
+        let measured = p.measurements().0.to_vec();
+        for _ in 0..5 {
+            let path: Vec<Point> = (0..12)
+                .map(|i| match i % 4 {
+                    0 => measured[rng.random_range(0..measured.len())],
+                    1 if i > 4 => [1.0 + f64::from(i), 2.0],
+                    _ => [rng.random_range(0.5..9.5), rng.random_range(0.5..9.5)],
+                })
+                .collect();
+            let beliefs = p.point_beliefs(&path).unwrap();
+            let q = &p.point_beliefs(&[[rng.random_range(0.5..9.5), rng.random_range(0.5..9.5)]]).unwrap()[0];
+            for n in 0..=path.len() {
+                let refs: Vec<&PointBelief> = beliefs[..n].iter().collect();
+                let want = variance_after_path_as_first_written(&p, q, &refs);
+                assert_eq!(p.variance_after_path(q, &refs).to_bits(), want.to_bits(), "{cfg:?}, n = {n}");
+            }
+        }
+    }
+}
