@@ -1,0 +1,299 @@
+"""The planners' frontier (issue 18): the beam search's metric against its decision time over a grid of H and B.
+
+``python -m benchmarks.frontier [--presets ...] [--horizons 6,12,24] [--beams 4,16,64,256,1024] [--budget-s S]
+[--resume]``
+
+Each point (env, preset, H, B) is the ``nonmyopic:horizon=H,beam_width=B`` policy of :mod:`baselines.policies`
+(the env's objective: ``tgt``, ``tot``, ``chnl``) on the first N seeds of the ``dev`` split
+(:mod:`baselines.seeds`), one process, one thread. Its decision time is the median wall time of the policy's
+``predict`` (one ``planner_action`` call, the Python call included) over every step of its episodes, measured in
+this run; its metric the env's headline (mean tr P [m^2] for TargetTracking-v0, the return for CommAware-v0, the
+final ANMSE for ChannelLearning-v0) with its bootstrap CI (:func:`baselines.stats.mean_ci`) and the paired
+difference to H 12, B 16 (the ``nonmyopic`` default) on their common seeds.
+
+Seeds per point: one pilot episode per point first; then each point gets the seeds its pilot time fits into an
+equal share of ``--budget-s`` (between ``--min-seeds`` and ``--max-seeds``), so the expensive points have fewer
+seeds and wider CIs (the table states N and the CI); the reference H 12, B 16 gets at least the seeds of its
+case's largest point (up to 100) and runs first, so that the pairs cover every point. Then points run from the
+cheapest up; every episode is appended
+to the point's checkpoint (``<out>/points/*.json``), so ``--resume`` continues where a run stopped, and
+``--deadline HH:MM`` (UTC) stops starting episodes after that time. The table (``<out>.md``) and one figure per
+env (``figures/frontier_<env>.png``) are rewritten after every point.
+
+Not here: a clairvoyant floor (the planner given the true channel and the target's true path).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.results import write_figure, write_json, write_text
+from baselines.seeds import DEV
+from baselines.stats import mean_ci, paired_difference
+
+ROOT = Path(__file__).resolve().parent
+#: (env id, preset, metric field of EpisodeRecord, label, lower is better)
+CASES: dict[str, tuple[str, str, str, str, bool]] = {
+    "paper_tracking": ("commaware/TargetTracking-v0", "paper_tracking", "mean_trace_p", "mean tr P [m^2]", True),
+    "tracking_wall": ("commaware/TargetTracking-v0", "tracking_wall", "mean_trace_p", "mean tr P [m^2]", True),
+    "tracking_orbit": ("commaware/TargetTracking-v0", "tracking_orbit", "mean_trace_p", "mean tr P [m^2]", True),
+    "comm_aware": ("commaware/CommAware-v0", "paper_tracking", "episode_return", "return", False),
+    "channel_learning": ("commaware/ChannelLearning-v0", "paper_learning", "final_anmse", "final ANMSE", True),
+}
+#: The reference point of the paired differences: the ``nonmyopic`` defaults.
+REFERENCE = (12, 16)
+
+
+class TimedPolicy:
+    """A policy whose ``predict`` calls are timed (wall clock, seconds) into ``times``."""
+
+    def __init__(self, policy: Any):
+        self.policy = policy
+        self.label = policy.label
+        self.times: list[float] = []
+
+    def reset(self, seed: int) -> None:
+        self.policy.reset(seed)
+
+    def predict(self, *args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        out = self.policy.predict(*args, **kwargs)
+        self.times.append(time.perf_counter() - t0)
+        return out
+
+
+def point_path(out: Path, case: str, h: int, b: int) -> Path:
+    return out / "points" / f"{case}_H{h}_B{b}.json"
+
+
+def load_point(path: Path) -> dict[str, Any]:
+    return json.loads(path.read_text()) if path.exists() else {"episodes": []}
+
+
+def run_episodes(case: str, h: int, b: int, seeds: Sequence[int], path: Path, deadline: float | None) -> None:
+    """Runs the point's episodes on ``seeds`` not in its checkpoint, appending each to it."""
+    from baselines.policies import make_policy
+    from baselines.runner import make_env, run_episode
+
+    env_id, preset, field, _, _ = CASES[case]
+    point = load_point(path)
+    done = {e["seed"] for e in point["episodes"]}
+    todo = [s for s in seeds if s not in done]
+    if not todo:
+        return
+    env = make_env(env_id, preset)
+    try:
+        policy = TimedPolicy(make_policy(f"nonmyopic:horizon={h},beam_width={b}", env))
+        for seed in todo:
+            if deadline is not None and time.time() > deadline:
+                break
+            policy.times.clear()
+            t0 = time.perf_counter()
+            rec = run_episode(env, policy, seed, env_id=env_id, scenario=preset)
+            point["episodes"].append(
+                {
+                    "seed": seed,
+                    "metric": float(getattr(rec, field)),
+                    "wall_s": time.perf_counter() - t0,
+                    "decision_ms": [1e3 * t for t in policy.times],
+                }
+            )
+            point.update(case=case, env_id=env_id, preset=preset, horizon=h, beam_width=b, metric=field)
+            write_json(path, point)
+    finally:
+        env.close()
+
+
+def summarize(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]]) -> list[dict[str, Any]]:
+    rows = []
+    for case in cases:
+        lower = CASES[case][4]
+        ref = {e["seed"]: e["metric"] for e in load_point(point_path(out, case, *REFERENCE))["episodes"]}
+        for h, b in grid:
+            eps = load_point(point_path(out, case, h, b))["episodes"]
+            if not eps:
+                continue
+            metric = {e["seed"]: e["metric"] for e in eps}
+            est = mean_ci([metric[s] for s in sorted(metric)])
+            common = sorted(set(metric) & set(ref))
+            diff = None
+            if (h, b) != REFERENCE and len(common) >= 2:
+                d, _ = paired_difference([metric[s] for s in common], [ref[s] for s in common], lower_is_better=lower)
+                base = float(np.mean([ref[s] for s in common]))
+                diff = (d, base, len(common))
+            decisions = np.concatenate([np.asarray(e["decision_ms"]) for e in eps])
+            rows.append(
+                {
+                    "case": case,
+                    "H": h,
+                    "B": b,
+                    "n": len(eps),
+                    "estimate": est,
+                    "decision_ms": float(np.median(decisions)),
+                    "decision_p90_ms": float(np.percentile(decisions, 90)),
+                    "diff": diff,
+                }
+            )
+    return rows
+
+
+def table(rows: Sequence[dict[str, Any]], command: str) -> str:
+    lines = [
+        "# The planners' frontier (`benchmarks/frontier.py`)\n",
+        "The beam search (`nonmyopic:horizon=H,beam_width=B`) on the first N seeds of the dev split: the env's "
+        "metric (mean and 95 % bootstrap CI over seeds) against the median decision time (one `planner_action` "
+        "call with the Python call, every step of the point's episodes, this run, one thread on a shared 2-core "
+        f"machine). Paired: the mean difference to H {REFERENCE[0]}, B {REFERENCE[1]} on their common seeds "
+        "(negative is better for tr P and the ANMSE, positive for the return), with its CI and in % of the "
+        "reference's mean on those seeds. Expensive points have fewer seeds: read N and the CI.\n",
+        f"Reproduce: `{command}`\n",
+    ]
+    for case in dict.fromkeys(r["case"] for r in rows):
+        env_id, preset, _, label, _ = CASES[case]
+        lines += [
+            f"\n## {env_id.split('/')[-1]}, {preset}\n",
+            f"| H | B | N | {label} [95 % CI] | vs H {REFERENCE[0]} B {REFERENCE[1]} (paired) | median decision [ms] "
+            "| p90 [ms] |",
+            "|---:|---:|---:|---|---|---:|---:|",
+        ]
+        for r in sorted((r for r in rows if r["case"] == case), key=lambda r: (r["H"], r["B"])):
+            e = r["estimate"]
+            if r["diff"] is None:
+                vs = "reference" if (r["H"], r["B"]) == REFERENCE else ""
+            else:
+                d, base, n = r["diff"]
+                vs = f"{d.mean:+.4g} [{d.low:+.4g}, {d.high:+.4g}] ({100 * d.mean / base:+.0f} %, {n} seeds)"
+            lines.append(
+                f"| {r['H']} | {r['B']} | {r['n']} | {e.mean:.4g} [{e.low:.4g}, {e.high:.4g}] | {vs} | "
+                f"{r['decision_ms']:.2f} | {r['decision_p90_ms']:.2f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows: Sequence[dict[str, Any]], out_dir: Path) -> None:
+    from baselines.style import MARKERS, curve_style, figure
+
+    for case in dict.fromkeys(r["case"] for r in rows):
+        env_id, preset, _, label, _ = CASES[case]
+        fig = figure(5.0, 3.4)
+        ax = fig.add_subplot()
+        mine = [r for r in rows if r["case"] == case]
+        for i, h in enumerate(sorted({r["H"] for r in mine})):
+            pts = sorted((r for r in mine if r["H"] == h), key=lambda r: r["B"])
+            x = [r["decision_ms"] for r in pts]
+            y = [r["estimate"].mean for r in pts]
+            err = [
+                [r["estimate"].mean - r["estimate"].low for r in pts],
+                [r["estimate"].high - r["estimate"].mean for r in pts],
+            ]
+            ax.errorbar(x, y, yerr=err, marker=MARKERS[i % len(MARKERS)], capsize=2, label=f"H {h}", **curve_style(i))
+            for r in pts:
+                ax.annotate(
+                    f"B{r['B']}",
+                    (r["decision_ms"], r["estimate"].mean),
+                    fontsize=7,
+                    xytext=(3, 3),
+                    textcoords="offset points",
+                )
+        ax.set_xscale("log")
+        ax.set_xlabel("median decision time [ms]")
+        ax.set_ylabel(label)
+        ax.set_title(f"{env_id.split('/')[-1]} {preset}: beam search (dev seeds)", fontsize=9)
+        ax.legend(fontsize=8)
+        write_figure(out_dir / f"frontier_{case}.png", fig)
+
+
+def report(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]], command: str) -> None:
+    rows = summarize(out, cases, grid)
+    if rows:
+        write_text(out.with_suffix(".md"), table(rows, command))
+        plot(rows, ROOT / "figures")
+
+
+def _ints(text: str) -> list[int]:
+    return [int(x) for x in text.split(",") if x]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.frontier", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--presets", default="paper_tracking,tracking_wall,tracking_orbit", help=f"of {list(CASES)}")
+    parser.add_argument("--horizons", default="6,12,24")
+    parser.add_argument("--beams", default="4,16,64,256,1024")
+    parser.add_argument("--skip", default="", help="points of the grid left out, as HxB: 24x1024,24x512")
+    parser.add_argument("--budget-s", type=float, default=3000.0, help="wall time shared by the points (after pilots)")
+    parser.add_argument("--min-seeds", type=int, default=5)
+    parser.add_argument("--max-seeds", type=int, default=100)
+    parser.add_argument("--deadline", default=None, help="HH:MM UTC: start no episode after it")
+    parser.add_argument("--out", default=str(ROOT / "frontier"), help="checkpoints in <out>/points, table <out>.md")
+    parser.add_argument("--resume", action="store_true", help="keep the checkpoints of an earlier run")
+    parser.add_argument("--report-only", action="store_true", help="rewrite the table and figures, run nothing")
+    args = parser.parse_args(argv)
+    cases = [c.strip() for c in args.presets.split(",") if c.strip()]
+    for c in cases:
+        if c not in CASES:
+            parser.error(f"unknown preset {c!r}; valid: {', '.join(CASES)}")
+    skip = {tuple(int(x) for x in hb.split("x")) for hb in args.skip.split(",") if hb}
+    grid = [(h, b) for h in _ints(args.horizons) for b in _ints(args.beams) if (h, b) not in skip]
+    if REFERENCE not in grid:
+        grid.append(REFERENCE)
+    out = Path(args.out)
+    command = "python -m benchmarks.frontier " + " ".join(
+        f"--{k.replace('_', '-')} {v}"
+        for k, v in (
+            ("presets", args.presets),
+            ("horizons", args.horizons),
+            ("beams", args.beams),
+            ("skip", args.skip),
+            ("budget_s", args.budget_s),
+            ("min_seeds", args.min_seeds),
+            ("max_seeds", args.max_seeds),
+        )
+    )
+    if args.report_only:
+        report(out, cases, grid, command)
+        return 0
+    if not args.resume and (out / "points").exists():
+        parser.error(f"{out / 'points'} exists: pass --resume to continue it (or remove it)")
+    deadline = None
+    if args.deadline:
+        hh, mm = (int(x) for x in args.deadline.split(":"))
+        now = dt.datetime.now(dt.UTC)
+        deadline = now.replace(hour=hh, minute=mm, second=0, microsecond=0).timestamp()
+    seeds = list(DEV.seeds(args.max_seeds))
+    points = [(c, h, b) for c in cases for h, b in grid]
+    # Pilots: one episode per point (the first dev seed), cheapest first by H * B.
+    for c, h, b in sorted(points, key=lambda p: p[1] * p[2]):
+        run_episodes(c, h, b, seeds[:1], point_path(out, c, h, b), deadline)
+        print(f"pilot {c} H{h} B{b}: {load_point(point_path(out, c, h, b))['episodes'][0]['wall_s']:.1f} s", flush=True)
+    share = args.budget_s / len(points)
+    plan = []
+    for c, h, b in points:
+        pilot = load_point(point_path(out, c, h, b))["episodes"][0]["wall_s"]
+        n = int(np.clip(share // max(pilot, 1e-3), args.min_seeds, args.max_seeds))
+        plan.append((n * pilot, c, h, b, n))
+    # The reference is paired with every point: it gets at least the seeds of the case's largest point (up to
+    # 100), and runs first.
+    for i, (_, c, h, b, n) in enumerate(plan):
+        if (h, b) == REFERENCE:
+            most = max(m for _, c2, _, _, m in plan if c2 == c)
+            n = max(n, min(most, 100))
+            plan[i] = (-1.0, c, h, b, n)
+    write_json(out / "plan.json", [{"case": c, "H": h, "B": b, "seeds": n, "est_s": s} for s, c, h, b, n in plan])
+    for est, c, h, b, n in sorted(plan):
+        print(f"{c} H{h} B{b}: {n} seeds" + (f", about {est:.0f} s" if est >= 0 else " (reference)"), flush=True)
+        run_episodes(c, h, b, seeds[:n], point_path(out, c, h, b), deadline)
+        report(out, cases, grid, command)
+    report(out, cases, grid, command)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
