@@ -3,12 +3,15 @@
 ``BENCHMARKS.md`` (written by ``benchmarks.run``), ``paper/RESULTS.md`` (written by ``paper.figures``),
 ``train/README.md`` and the other pages below live beside their code and are read there on GitHub; this hook adds
 them to the site under the same paths, so each has one source and its relative links (figures, other pages) work
-in both places.
+in both places. A mirrored page's link into ``docs/`` (right on GitHub) is rewritten to where that page is served
+(the site's root is ``docs/``).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+import re
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from mkdocs.structure.files import File, Files
@@ -41,3 +44,26 @@ def on_files(files: Files, config: Any) -> Files:
                 )
             )
     return files
+
+
+#: A Markdown link's target: ``](target)`` or ``](target#anchor)``.
+_LINK = re.compile(r"\]\(([^)\s#]+)(#[^)\s]*)?\)")
+
+
+def on_page_markdown(markdown: str, page: Any, config: Any, files: Files) -> str:
+    """Rewrites a mirrored page's relative links into ``docs/`` to their site paths (MkDocs ``on_page_markdown``)."""
+    if Path(page.file.src_dir).resolve() != ROOT:
+        return markdown
+    here = PurePosixPath(page.file.src_uri).parent
+
+    def rewrite(match: re.Match[str]) -> str:
+        target, anchor = match.group(1), match.group(2) or ""
+        if "://" in target or target.startswith("/"):
+            return match.group(0)
+        parts = PurePosixPath(os.path.normpath(here / target)).parts
+        if not parts or parts[0] != "docs":
+            return match.group(0)
+        served = os.path.relpath(PurePosixPath(*parts[1:]), here if str(here) != "." else ".")
+        return f"]({PurePosixPath(served).as_posix()}{anchor})"
+
+    return _LINK.sub(rewrite, markdown)
