@@ -452,12 +452,12 @@ mod tests {
         let ws = ws();
         let fine = ws.regrid(100, 100).unwrap();
         let s = SensingModel::DEFAULT;
-        let mut nugget = predictor(false, 60);
+        let mut nugget = predictor(false, 45);
         let (pts, y) = nugget.measurements();
         let (pts, y) = (pts.to_vec(), y.to_vec());
         nugget = ChannelPredictor::new(PredictorConfig { noise_var_db2: 0.3, ..*nugget.config() }).unwrap();
         nugget.fit(&pts, &y).unwrap();
-        let preds = [predictor(true, 40), predictor(false, 90), nugget];
+        let preds = [predictor(true, 30), predictor(false, 60), nugget];
         let objectives = [Objective::Tgt, Objective::Tot { gamma: 0.4 }, Objective::Chnl, Objective::Unaware];
         let robots = [[24.0, 22.0], [9.5, 12.0], [1.0, 48.5], [31.5, 31.0]];
         let searches = [(2, 1), (3, 4), (6, 16), (12, 16), (5, 64), (3, 4096)];
