@@ -11,14 +11,16 @@ this run; its metric the env's headline (mean tr P [m^2] for TargetTracking-v0, 
 final ANMSE for ChannelLearning-v0) with its bootstrap CI (:func:`baselines.stats.mean_ci`) and the paired
 difference to H 12, B 16 (the ``nonmyopic`` default) on their common seeds.
 
-Seeds per point: one pilot episode per point first; then each point gets the seeds its pilot time fits into an
-equal share of ``--budget-s`` (between ``--min-seeds`` and ``--max-seeds``), so the expensive points have fewer
-seeds and wider CIs (the table states N and the CI); the reference H 12, B 16 gets at least the seeds of its
-case's largest point (up to 100) and runs first, so that the pairs cover every point. Then points run from the
-cheapest up; every episode is appended
-to the point's checkpoint (``<out>/points/*.json``), so ``--resume`` continues where a run stopped, and
-``--deadline HH:MM`` (UTC) stops starting episodes after that time. The table (``<out>.md``) and one figure per
-env (``figures/frontier_<env>.png``) are rewritten after every point.
+Seeds per point: one pilot episode per point first; each point then gets the seeds that its estimated episode
+time (the fit of log pilot time on log H and log B over the case's points: one pilot is noisy on a shared
+machine) fits into an equal share of ``--budget-s``, between ``--min-seeds`` and ``--max-seeds``, so the
+expensive points have fewer seeds and wider CIs (the table states N and the CI). The reference H 12, B 16 gets
+at least the seeds of its case's largest point (up to 100) and runs first, so that the pairs cover every point;
+then the points run from the cheapest up. Every episode is appended to the point's checkpoint
+(``<out>/points/*.json``), so ``--resume`` continues where a run stopped, and ``--deadline HH:MM`` (UTC) stops
+starting episodes after that time. The table (``<out>.md``) and one figure per env
+(``figures/frontier_<env>.png``) are rewritten after every point. The seeds per point depend on the pilots'
+timings, so a rerun reproduces each point's numbers for its N (the table's), not the N itself.
 
 Not here: a clairvoyant floor (the planner given the true channel and the target's true path).
 """
@@ -274,9 +276,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         run_episodes(c, h, b, seeds[:1], point_path(out, c, h, b), deadline)
         print(f"pilot {c} H{h} B{b}: {load_point(point_path(out, c, h, b))['episodes'][0]['wall_s']:.1f} s", flush=True)
     share = args.budget_s / len(points)
+    # One pilot episode is a noisy cost on a shared machine: each point's cost is the fit of log(wall time)
+    # on [1, log H, log B] over its case's pilots.
+    fitted = {}
+    for case in cases:
+        mine = [(h, b) for c, h, b in points if c == case]
+        x = np.array([[1.0, np.log(h), np.log(b)] for h, b in mine])
+        y = np.log([max(load_point(point_path(out, case, h, b))["episodes"][0]["wall_s"], 1e-3) for h, b in mine])
+        coef = np.linalg.lstsq(x, y, rcond=None)[0]
+        fitted.update({(case, h, b): float(np.exp(row @ coef)) for (h, b), row in zip(mine, x, strict=True)})
     plan = []
     for c, h, b in points:
-        pilot = load_point(point_path(out, c, h, b))["episodes"][0]["wall_s"]
+        pilot = fitted[(c, h, b)]
         n = int(np.clip(share // max(pilot, 1e-3), args.min_seeds, args.max_seeds))
         plan.append((n * pilot, c, h, b, n))
     # The reference is paired with every point: it gets at least the seeds of the case's largest point (up to
