@@ -40,7 +40,8 @@ def run(quick: bool = False) -> str:
         "`cargo bench -p commaware-core` (also `make bench`), run by this script: the median of each "
         "benchmark (criterion's estimate). `sim_step_k*` is one `Sim::step` of `paper_tracking` at k "
         "measurements, `batch4_step_threads*` one step of 4 sub-envs on 1 or 2 threads, `prediction/add` one "
-        "`ChannelPredictor::add` with an M-cell belief grid.\n",
+        "`ChannelPredictor::add` with an M-cell belief grid, `horizon/<objective>_<preset>/H12_B<B>` one beam-search "
+        "decision at each of 4 states of a real episode (the sum of the 4).\n",
         "| benchmark | median |",
         "|---|---:|",
     ]
