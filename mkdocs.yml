@@ -92,6 +92,7 @@ nav:
       - Training: train/README.md
       - Committed agents: train/agents/README.md
       - Planner fragility: benchmarks/planner_fragility.md
+      - Planners' frontier: benchmarks/frontier.md
       - Long run: benchmarks/long_run.md
       - Beta study: benchmarks/beta_study.md
       - Beta study, exact sampler: benchmarks/beta_study_exact.md

@@ -162,7 +162,8 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
         env_id, preset, _, label, _ = CASES[case]
         lines += [
             f"\n## {env_id.split('/')[-1]}, {preset}\n",
-            f"| H | B | N | {label} [95 % CI] | vs H {REFERENCE[0]} B {REFERENCE[1]} (paired) | median decision [ms] "
+            f"![{case}](figures/frontier_{case}.png)\n",
+            f"| H | B | N | {label} (95 % CI) | vs H {REFERENCE[0]} B {REFERENCE[1]} (paired) | median decision [ms] "
             "| p90 [ms] |",
             "|---:|---:|---:|---|---|---:|---:|",
         ]
