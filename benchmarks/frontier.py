@@ -105,11 +105,11 @@ def run_episodes(case: str, h: int, b: int, seeds: Sequence[int], path: Path, de
                     "seed": seed,
                     "metric": float(getattr(rec, field)),
                     "wall_s": time.perf_counter() - t0,
-                    "decision_ms": [1e3 * t for t in policy.times],
+                    "decision_ms": [round(1e3 * t, 3) for t in policy.times],
                 }
             )
             point.update(case=case, env_id=env_id, preset=preset, horizon=h, beam_width=b, metric=field)
-            write_json(path, point)
+            write_text(path, json.dumps(point, separators=(",", ":")) + "\n")  # compact: ~1 kB per episode
     finally:
         env.close()
 
