@@ -218,7 +218,7 @@ def report(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]], com
     rows = summarize(out, cases, grid)
     if rows:
         write_text(out.with_suffix(".md"), table(rows, command))
-        plot(rows, ROOT / "figures")
+        plot(rows, out.parent / "figures")
 
 
 def _ints(text: str) -> list[int]:
