@@ -19,7 +19,9 @@ at least the seeds of its case's largest point (up to 100) and runs first, so th
 then the points run from the cheapest up. Every episode is appended to the point's checkpoint
 (``<out>/points/*.json``), so ``--resume`` continues where a run stopped, and ``--deadline HH:MM`` (UTC) stops
 starting episodes after that time. The table (``<out>.md``) and one figure per env
-(``figures/frontier_<env>.png``) are rewritten after every point. The seeds per point depend on the pilots'
+(``figures/frontier_<env>.png``) are rewritten after every point. Last, ``time_states`` times every point at
+the same states (one episode, interleaved), the decision time to compare points by; ``--timing-only`` runs it
+alone. The seeds per point depend on the pilots'
 timings, so a rerun reproduces each point's numbers for its N (the table's), not the N itself.
 
 Not here: a clairvoyant floor (the planner given the true channel and the target's true path).
@@ -114,6 +116,35 @@ def run_episodes(case: str, h: int, b: int, seeds: Sequence[int], path: Path, de
         env.close()
 
 
+def time_states(out: Path, case: str, grid: Sequence[tuple[int, int]], every: int = 10) -> None:
+    """Decision times of every grid point at the same states: one episode (the first dev seed) driven by the
+    reference planner, and at every ``every``-th step one decision of each (H, B) in turn (the order rotating),
+    so that the points' times share states and machine load; ms per decision into ``<out>/timing_<case>.json``."""
+    from baselines.runner import make_env
+
+    env_id, preset, _, _, _ = CASES[case]
+    env = make_env(env_id, preset)
+    sim = env.unwrapped
+    objective = {"commaware/TargetTracking-v0": "tgt", "commaware/CommAware-v0": "tot"}.get(env_id, "chnl")
+    times: dict[str, list[float]] = {f"H{h}_B{b}": [] for h, b in grid}
+    try:
+        env.reset(seed=DEV.start)
+        done, t, n = False, 0, 0
+        while not done:
+            if t % every == 0:
+                for h, b in grid[n % len(grid) :] + grid[: n % len(grid)]:
+                    t0 = time.perf_counter()
+                    sim.planner_action(objective, horizon=h, beam_width=b)
+                    times[f"H{h}_B{b}"].append(round(1e3 * (time.perf_counter() - t0), 3))
+                n += 1
+            action = sim.planner_action(objective, horizon=REFERENCE[0], beam_width=REFERENCE[1])
+            _, _, terminated, truncated, _ = env.step(action)
+            done, t = terminated or truncated, t + 1
+    finally:
+        env.close()
+    write_json(out / f"timing_{case}.json", times)
+
+
 def summarize(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]]) -> list[dict[str, Any]]:
     rows = []
     for case in cases:
@@ -132,6 +163,8 @@ def summarize(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]]) 
                 base = float(np.mean([ref[s] for s in common]))
                 diff = (d, base, len(common))
             decisions = np.concatenate([np.asarray(e["decision_ms"]) for e in eps])
+            timing = out / f"timing_{case}.json"
+            same = json.loads(timing.read_text()).get(f"H{h}_B{b}") if timing.exists() else None
             rows.append(
                 {
                     "case": case,
@@ -141,6 +174,7 @@ def summarize(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]]) 
                     "estimate": est,
                     "decision_ms": float(np.median(decisions)),
                     "decision_p90_ms": float(np.percentile(decisions, 90)),
+                    "same_states_ms": float(np.median(same)) if same else float("nan"),
                     "diff": diff,
                 }
             )
@@ -155,7 +189,11 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
         "call with the Python call, every step of the point's episodes, this run, one thread on a shared 2-core "
         f"machine). Paired: the mean difference to H {REFERENCE[0]}, B {REFERENCE[1]} on their common seeds "
         "(negative is better for tr P and the ANMSE, positive for the return), with its CI and in % of the "
-        "reference's mean on those seeds. Expensive points have fewer seeds: read N and the CI.\n",
+        "reference's mean on those seeds. Expensive points have fewer seeds: read N and the CI. The in-episode "
+        "times of different points ran at different times of a shared machine (its load varied 2-12 on 2 cores), "
+        "so they compare badly; the column 'at the same states' (and the figures' x axis) is the median over the "
+        "states of one episode driven by the reference, one decision of every point in turn per state, in one "
+        "pass (`time_states`): compare decision times there.\n",
         f"Reproduce: `{command}`\n",
     ]
     for case in dict.fromkeys(r["case"] for r in rows):
@@ -163,9 +201,9 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
         lines += [
             f"\n## {env_id.split('/')[-1]}, {preset}\n",
             f"![{case}](figures/frontier_{case}.png)\n",
-            f"| H | B | N | {label} (95 % CI) | vs H {REFERENCE[0]} B {REFERENCE[1]} (paired) | median decision [ms] "
-            "| p90 [ms] |",
-            "|---:|---:|---:|---|---|---:|---:|",
+            f"| H | B | N | {label} (95 % CI) | vs H {REFERENCE[0]} B {REFERENCE[1]} (paired) | decision at the same "
+            "states, median [ms] | in its episodes: median [ms] | p90 [ms] |",
+            "|---:|---:|---:|---|---|---:|---:|---:|",
         ]
         for r in sorted((r for r in rows if r["case"] == case), key=lambda r: (r["H"], r["B"])):
             e = r["estimate"]
@@ -176,7 +214,7 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
                 vs = f"{d.mean:+.4g} [{d.low:+.4g}, {d.high:+.4g}] ({100 * d.mean / base:+.0f} %, {n} seeds)"
             lines.append(
                 f"| {r['H']} | {r['B']} | {r['n']} | {e.mean:.4g} [{e.low:.4g}, {e.high:.4g}] | {vs} | "
-                f"{r['decision_ms']:.2f} | {r['decision_p90_ms']:.2f} |"
+                f"{r['same_states_ms']:.2f} | {r['decision_ms']:.2f} | {r['decision_p90_ms']:.2f} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -191,7 +229,7 @@ def plot(rows: Sequence[dict[str, Any]], out_dir: Path) -> None:
         mine = [r for r in rows if r["case"] == case]
         for i, h in enumerate(sorted({r["H"] for r in mine})):
             pts = sorted((r for r in mine if r["H"] == h), key=lambda r: r["B"])
-            x = [r["decision_ms"] for r in pts]
+            x = [r["same_states_ms"] if np.isfinite(r["same_states_ms"]) else r["decision_ms"] for r in pts]
             y = [r["estimate"].mean for r in pts]
             err = [
                 [r["estimate"].mean - r["estimate"].low for r in pts],
@@ -201,13 +239,13 @@ def plot(rows: Sequence[dict[str, Any]], out_dir: Path) -> None:
             for r in pts:
                 ax.annotate(
                     f"B{r['B']}",
-                    (r["decision_ms"], r["estimate"].mean),
+                    (x[pts.index(r)], r["estimate"].mean),
                     fontsize=7,
                     xytext=(3, 3),
                     textcoords="offset points",
                 )
         ax.set_xscale("log")
-        ax.set_xlabel("median decision time [ms]")
+        ax.set_xlabel("median decision time at the same states [ms]")
         ax.set_ylabel(label)
         ax.set_title(f"{env_id.split('/')[-1]} {preset}: beam search (dev seeds)", fontsize=9)
         ax.legend(fontsize=8)
@@ -238,6 +276,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default=str(ROOT / "frontier"), help="checkpoints in <out>/points, table <out>.md")
     parser.add_argument("--resume", action="store_true", help="keep the checkpoints of an earlier run")
     parser.add_argument("--report-only", action="store_true", help="rewrite the table and figures, run nothing")
+    parser.add_argument("--timing-only", action="store_true", help="only the pass at the same states, then report")
     args = parser.parse_args(argv)
     cases = [c.strip() for c in args.presets.split(",") if c.strip()]
     for c in cases:
@@ -260,7 +299,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             ("max_seeds", args.max_seeds),
         )
     )
-    if args.report_only:
+    if args.report_only or args.timing_only:
+        for case in cases if args.timing_only else ():
+            time_states(out, case, grid)
         report(out, cases, grid, command)
         return 0
     if not args.resume and (out / "points").exists():
@@ -303,6 +344,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{c} H{h} B{b}: {n} seeds" + (f", about {est:.0f} s" if est >= 0 else " (reference)"), flush=True)
         run_episodes(c, h, b, seeds[:n], point_path(out, c, h, b), deadline)
         report(out, cases, grid, command)
+    for case in cases:
+        time_states(out, case, grid)
     report(out, cases, grid, command)
     return 0
 

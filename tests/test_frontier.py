@@ -34,6 +34,9 @@ def test_the_study_runs_resumes_and_pairs_with_the_reference(tmp_path):
     diff = np.mean([a["metric"] - b["metric"] for a, b in zip(point["episodes"], ref["episodes"], strict=True)])
     assert f"{diff:+.4g}" in table
     assert (tmp_path / "figures" / "frontier_tracking_wall.png").stat().st_size > 0
+    # The timing pass: one decision of each point per state of one episode, every 10th step.
+    timing = json.loads((out / "timing_tracking_wall.json").read_text())
+    assert set(timing) == {"H2_B2", "H12_B16"} and len(timing["H2_B2"]) == len(timing["H12_B16"]) == 20
     # A second run refuses to overwrite; --resume runs nothing new.
     with pytest.raises(SystemExit):
         frontier.main([*ARGS, "--out", str(out)])
