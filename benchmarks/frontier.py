@@ -298,7 +298,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             ("min_seeds", args.min_seeds),
             ("max_seeds", args.max_seeds),
         )
+        if v != ""
     )
+    if Path(args.out) != ROOT / "frontier":
+        command += f" --out {args.out}"
     if args.report_only or args.timing_only:
         for case in cases if args.timing_only else ():
             time_states(out, case, grid)
