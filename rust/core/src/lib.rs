@@ -16,6 +16,7 @@
 //! | [`tracking`] | Eq. 14-18: sensing model, Kalman filter over a packet-dropping link |
 //! | [`planning`] | Eq. 12-13, 19-21: objectives, the greedy, receding-horizon and lawnmower planners |
 //! | [`sim`] | Sec. III: the environment transition |
+//! | [`team`] | Sec. II-B's mobile network: N robots over one base station's belief |
 //!
 //! [`linalg`] (the growable Cholesky factor) and [`simd`] (run-time CPU dispatch of the hot
 //! loops, bit-identical on every CPU) are infrastructure below them.
@@ -31,6 +32,7 @@ pub mod rng;
 pub mod sim;
 pub mod simd;
 pub mod special;
+pub mod team;
 pub mod tracking;
 
 pub use error::{CoreError, Result};

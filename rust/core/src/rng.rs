@@ -35,6 +35,23 @@ pub fn stream(seed: u64, stream: Stream) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(key)
 }
 
+/// The generator of robot `robot` of a team for `(seed, stream)`: robot 0's is
+/// [`stream`]`(seed, stream)` itself (so a team of one draws as a single robot), robot i > 0's
+/// has the robot index mixed into the key as well.
+pub fn robot_stream(seed: u64, s: Stream, robot: usize) -> ChaCha8Rng {
+    if robot == 0 {
+        return stream(seed, s);
+    }
+    let mut key = [0u8; 32];
+    let mut state =
+        seed ^ (s as u64).wrapping_mul(0xA076_1D64_78BD_642F) ^ (robot as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB);
+    let _ = splitmix64(&mut state); // one extra round: robot i's key never equals another stream's
+    for chunk in key.chunks_exact_mut(8) {
+        chunk.copy_from_slice(&splitmix64(&mut state).to_le_bytes());
+    }
+    ChaCha8Rng::from_seed(key)
+}
+
 /// SplitMix64 step (Steele, Lea, Flood 2014): a bijective 64-bit mixer.
 fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -58,5 +75,9 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_ne!(a, d);
+        assert_eq!(robot_stream(7, Stream::Sensing, 0).next_u64(), stream(7, Stream::Sensing).next_u64());
+        let r: Vec<u64> = (0..8).map(|i| robot_stream(7, Stream::Sensing, i).next_u64()).collect();
+        assert!(r.iter().enumerate().all(|(i, x)| r[..i].iter().all(|y| y != x)));
+        assert_ne!(robot_stream(7, Stream::Sensing, 1).next_u64(), robot_stream(7, Stream::Episode, 1).next_u64());
     }
 }

@@ -295,13 +295,49 @@ impl PacketDropKalman {
     /// validated in both cases (finite; Lambda symmetric positive definite). On error
     /// (including a diverged estimate: P or J no longer finite and numerically positive
     /// definite, cond >~ 1e12) the filter is unchanged. Returns (x^(t+1|t+1), P_x(t+1|t+1)).
+    /// This is [`Self::step_many`] with one observation.
     pub fn step(&mut self, z: Point, meas_cov: Mat2, received: bool) -> Result<(Point, Mat2)> {
-        check_all_finite("z", &z)?;
-        let lam = check_spd("meas_cov", meas_cov)?;
-        let lam_inv = inv_spd("meas_cov", &lam)?;
+        self.step_many(&[(z, meas_cov, received)])
+    }
+
+    /// One step of Eq. 15 fusing several observations of the same x(t+1) with independent
+    /// noises (a team's robots: `(z_i, Lambda_i, lambda_i)`, each validated as in
+    /// [`Self::step`], received or not), in information form: the received ones'
+    /// `H^T Lambda_i^-1 H = Lambda_i^-1` and `Lambda_i^-1 z_i` add (H = I),
+    /// `J(t+1|t+1) = J(t+1|t) + sum_i lambda_i Lambda_i^-1`,
+    /// `x^(t+1|t+1) = P(t+1|t+1) (J(t+1|t) x^(t+1|t) + sum_i lambda_i Lambda_i^-1 z_i)`.
+    /// The covariance update is that of one observation `z_c = Lambda_c sum Lambda_i^-1 z_i`
+    /// with `Lambda_c = (sum Lambda_i^-1)^-1` (the same posterior: the likelihoods multiply),
+    /// in the Joseph form of [`Self::step`]. With no received observation it is the prediction,
+    /// with exactly one the single-observation update of [`Self::step`] bit for bit.
+    pub fn step_many(&mut self, observations: &[(Point, Mat2, bool)]) -> Result<(Point, Mat2)> {
+        let mut received: Vec<(Point, Mat2, Mat2)> = Vec::with_capacity(observations.len());
+        for &(z, meas_cov, rec) in observations {
+            check_all_finite("z", &z)?;
+            let lam = check_spd("meas_cov", meas_cov)?;
+            let lam_inv = inv_spd("meas_cov", &lam)?;
+            if rec {
+                received.push((z, lam, lam_inv));
+            }
+        }
         let (x_pred, p_pred) = self.predict();
         let j_pred = self.predicted_information();
-        let (x, p, j) = if received {
+        let fused = match received.as_slice() {
+            [] => None,
+            [one] => Some(*one),
+            many => {
+                // sum Lambda_i^-1 and sum Lambda_i^-1 z_i, then Lambda_c and z_c.
+                let (mut info, mut iz) = ([[0.0; 2]; 2], [0.0; 2]);
+                for (z, _, li) in many {
+                    info = add(&info, li);
+                    iz = add_v(iz, mat_vec(li, *z));
+                }
+                let info = sym(&info);
+                let lam_c = sym(&inv_spd("meas_cov", &info)?);
+                Some((mat_vec(&lam_c, iz), lam_c, info))
+            }
+        };
+        let (x, p, j) = if let Some((z, lam, lam_inv)) = fused {
             // K = P^- S^-1 with S = P^- + Lambda (a sum of SPD matrices, hence SPD), and
             // I - K = Lambda S^-1 computed as such: after a run of drops P^- can be 1e10 times
             // Lambda, and `I - K` by subtraction would cancel to a few digits, which the Joseph
@@ -854,6 +890,53 @@ mod tests {
                 let err = max_abs(&sub(&mat_mul(&j, &p), &IDENTITY));
                 prop_assert!(err < 1e-11 * max_cond, "J P - I = {} (P {:?}, J {:?})", err, p, j);
             }
+        }
+
+        /// The information-form fusion of `step_many` against an independent oracle: the
+        /// prediction, then one textbook Kalman update (K = P (P + Lambda)^-1, P = (I - K) P)
+        /// per received observation in turn, which gives the same posterior.
+        #[test]
+        fn fusing_observations_equals_sequential_updates(
+            a in prop::array::uniform4(-1.1f64..1.1),
+            theta in spd_strategy(1e-2, 2.0),
+            p0 in spd_strategy(1e-1, 10.0),
+            obs in prop::collection::vec(
+                (spd_strategy(1e-2, 5.0), (-10.0f64..10.0, -10.0f64..10.0), any::<bool>()), 0..8),
+        ) {
+            let a = [[a[0], a[1]], [a[2], a[3]]];
+            let mut kf = PacketDropKalman::new(a, theta, [1.0, -2.0], p0).unwrap();
+            let (mut x, mut p) = kf.predict();
+            let j_pred = kf.predicted_information();
+            let mut j_sum = j_pred;
+            for (lam, (zx, zy), received) in &obs {
+                if *received {
+                    let k = mat_mul(&p, &inv_sym_unchecked(&add(&p, lam)));
+                    let inn = [zx - x[0], zy - x[1]];
+                    x = add_v(x, mat_vec(&k, inn));
+                    p = sym(&sub(&p, &mat_mul(&k, &p)));
+                    j_sum = add(&j_sum, &inv_sym_unchecked(lam));
+                }
+            }
+            let many: Vec<(Point, Mat2, bool)> = obs.iter().map(|(l, (zx, zy), r)| ([*zx, *zy], *l, *r)).collect();
+            let (xf, pf) = kf.step_many(&many).unwrap();
+            let scale = max_abs(&p);
+            for r in 0..2 {
+                prop_assert!((xf[r] - x[r]).abs() <= 1e-9 * (1.0 + x[r].abs()), "x {:?} vs {:?}", xf, x);
+                for c in 0..2 {
+                    prop_assert!((pf[r][c] - p[r][c]).abs() <= 1e-9 * scale, "P {:?} vs {:?}", pf, p);
+                    let jf = kf.information();
+                    prop_assert!((jf[r][c] - j_sum[r][c]).abs() <= 1e-12 * max_abs(&j_sum), "J {:?} vs {:?}", jf, j_sum);
+                }
+            }
+            // One observation is `step` bit for bit; none is the prediction.
+            let mut one = PacketDropKalman::new(a, theta, [1.0, -2.0], p0).unwrap();
+            let mut two = one.clone();
+            if let Some(&(z, l, r)) = many.first() {
+                prop_assert_eq!(one.step(z, l, r).unwrap(), two.step_many(&[(z, l, r)]).unwrap());
+                prop_assert_eq!(&one, &two);
+            }
+            let pred = one.predict();
+            prop_assert_eq!(one.step_many(&[]).unwrap(), pred);
         }
 
         #[test]

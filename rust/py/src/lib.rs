@@ -14,6 +14,7 @@ mod geometry;
 mod planning;
 mod prediction;
 mod sim;
+mod team;
 mod tracking;
 
 use pyo3::prelude::*;
@@ -30,5 +31,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     tracking::register(m)?;
     planning::register(m)?;
     sim::register(m)?;
+    team::register(m)?;
     Ok(())
 }

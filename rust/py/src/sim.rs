@@ -15,7 +15,7 @@ use crate::convert;
 use crate::error::{Named, core, exclusive, invalid, shared};
 
 /// Converts one keyword value to a [`Value`]; `key` names it in errors.
-fn to_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
+pub(crate) fn to_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
     if v.is_none() {
         return Ok(Value::None);
     }
@@ -63,7 +63,7 @@ fn to_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
     Err(invalid(key, format!("unsupported value of type {name}")))
 }
 
-fn from_value<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn from_value<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
     Ok(match v {
         Value::None => py.None().into_bound(py),
         Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
@@ -177,7 +177,7 @@ fn int64_data(a: &Bound<'_, PyUntypedArray>) -> PyResult<Vec<i64>> {
 }
 
 /// Converts the actions of `n` envs (`None`: one unbatched action) for `action_type`.
-fn actions(name: &str, obj: &Bound<'_, PyAny>, discrete: bool, n: Option<usize>) -> PyResult<Vec<Action>> {
+pub(crate) fn actions(name: &str, obj: &Bound<'_, PyAny>, discrete: bool, n: Option<usize>) -> PyResult<Vec<Action>> {
     let (a, kind) = as_array(name, obj)?;
     let shape = a.shape().to_vec();
     if discrete {
@@ -208,7 +208,7 @@ fn actions(name: &str, obj: &Bound<'_, PyAny>, discrete: bool, n: Option<usize>)
     Ok(v.chunks_exact(2).map(|c| Action::Continuous([c[0], c[1]])).collect())
 }
 
-fn obs_dict<'py>(py: Python<'py>, obs: &[&Observation], shapes: &ObsShapes) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn obs_dict<'py>(py: Python<'py>, obs: &[&Observation], shapes: &ObsShapes) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let batch = obs.len();
     let lead: Vec<usize> = if shapes.batched { vec![batch] } else { Vec::new() };
@@ -230,13 +230,13 @@ fn obs_dict<'py>(py: Python<'py>, obs: &[&Observation], shapes: &ObsShapes) -> P
     Ok(d)
 }
 
-fn f32_array(py: Python<'_>, shape: Vec<usize>, data: Vec<f32>) -> PyResult<Bound<'_, PyAny>> {
+pub(crate) fn f32_array(py: Python<'_>, shape: Vec<usize>, data: Vec<f32>) -> PyResult<Bound<'_, PyAny>> {
     let a = numpy::ndarray::ArrayD::from_shape_vec(shape, data).map_err(|e| invalid("observation", e.to_string()))?;
     Ok(numpy::IntoPyArray::into_pyarray(a, py).into_any())
 }
 
 /// The info of one step as a dict of Python scalars.
-fn info_dict<'py>(py: Python<'py>, i: &Info) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn info_dict<'py>(py: Python<'py>, i: &Info) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("received", i.received)?;
     d.set_item("trace_p", i.trace_p)?;
@@ -269,14 +269,14 @@ fn info_arrays<'py>(py: Python<'py>, infos: &[&Info]) -> PyResult<Bound<'py, PyD
     Ok(d)
 }
 
-struct ObsShapes {
+pub(crate) struct ObsShapes {
     maps: Vec<usize>,
     target: bool,
     gamma: bool,
     batched: bool,
 }
 
-fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
+pub(crate) fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
     ObsShapes {
         maps: vec![N_MAPS, s.map_shape.0, s.map_shape.1],
         target: s.task.has_target(),
@@ -287,7 +287,7 @@ fn shapes(s: &Scenario, batched: bool) -> ObsShapes {
 
 /// The receding-horizon settings of `planner_action`; `None` takes `HorizonConfig::GREEDY`'s
 /// (horizon 1: the greedy planner).
-fn horizon_config(horizon: Option<i64>, beam_width: Option<i64>) -> PyResult<HorizonConfig> {
+pub(crate) fn horizon_config(horizon: Option<i64>, beam_width: Option<i64>) -> PyResult<HorizonConfig> {
     let d = HorizonConfig::GREEDY;
     let n = |name: &str, v: Option<i64>, default: usize| {
         v.map_or(Ok(default), |v| usize::try_from(v).map_err(|_| invalid(name, format!("must be >= 1, got {v}"))))
@@ -334,7 +334,7 @@ fn indices(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
 }
 
 /// Actions of one action type as an array: float32 (m, 2) or int64 (m,).
-fn actions_to_py<'py>(py: Python<'py>, actions: &[Action], discrete: bool) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn actions_to_py<'py>(py: Python<'py>, actions: &[Action], discrete: bool) -> PyResult<Bound<'py, PyAny>> {
     if discrete {
         let v: Vec<i64> = actions.iter().map(|a| if let Action::Discrete(i) = a { *i } else { -1 }).collect();
         return Ok(PyArray1::from_vec(py, v).into_any());
@@ -392,7 +392,7 @@ fn render_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> 
     Ok(d)
 }
 
-fn seeds(name: &str, obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<u64>> {
+pub(crate) fn seeds(name: &str, obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<u64>> {
     let (a, kind) = as_array(name, obj)?;
     if !matches!(kind, b'i' | b'u') || a.shape() != [n] {
         return Err(invalid(

@@ -37,8 +37,8 @@ mod batch;
 mod lawnmower;
 mod presets;
 pub mod scenario;
-mod validation;
-mod value;
+pub(crate) mod validation;
+pub(crate) mod value;
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
@@ -197,53 +197,54 @@ pub struct RenderState {
 
 /// The state of one episode (not `Clone`: the random generators are not).
 #[derive(Debug)]
-struct Episode {
-    truth: ChannelMap,
+pub(crate) struct Episode {
+    pub(crate) truth: ChannelMap,
     /// True SNR at the belief cell centres [dB].
-    truth_on_belief: Vec<f64>,
+    pub(crate) truth_on_belief: Vec<f64>,
     /// sum over free belief cells of Y^2 [dB^2].
-    truth_sq_sum: f64,
-    predictor: ChannelPredictor,
-    measured_truth: Vec<bool>,
-    measured_belief: Vec<bool>,
-    robot: Point,
-    trajectory: Vec<Point>,
-    target: Point,
-    kf: PacketDropKalman,
-    t: usize,
-    target_rng: ChaCha8Rng,
-    sensing_rng: ChaCha8Rng,
+    pub(crate) truth_sq_sum: f64,
+    pub(crate) predictor: ChannelPredictor,
+    pub(crate) measured_truth: Vec<bool>,
+    pub(crate) measured_belief: Vec<bool>,
+    pub(crate) robot: Point,
+    pub(crate) trajectory: Vec<Point>,
+    pub(crate) target: Point,
+    pub(crate) kf: PacketDropKalman,
+    pub(crate) t: usize,
+    pub(crate) target_rng: ChaCha8Rng,
+    pub(crate) sensing_rng: ChaCha8Rng,
     /// sigma^2_ave and the realised MSE over the free belief cells after the last step.
-    avg_var_db2: f64,
-    mse_db2: f64,
+    pub(crate) avg_var_db2: f64,
+    pub(crate) mse_db2: f64,
 }
 
 /// Belief-map statistics computed with the observation.
-struct MapStats {
-    avg_var_db2: f64,
-    mse_db2: f64,
-    anmse: f64,
-    anmse_realized: f64,
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct MapStats {
+    pub(crate) avg_var_db2: f64,
+    pub(crate) mse_db2: f64,
+    pub(crate) anmse: f64,
+    pub(crate) anmse_realized: f64,
 }
 
 /// One environment: scenario, ground truth, the robot's belief, the target and the filter.
 #[derive(Debug)]
 pub struct Sim {
-    scenario: Scenario,
-    truth_ws: Workspace,
-    belief_ws: Workspace,
-    belief_points: Vec<Point>,
-    free_belief: Vec<bool>,
-    n_free_belief: usize,
-    free_truth_cells: Vec<usize>,
-    sensing: SensingModel,
-    target_model: TargetModel,
-    planner: PlannerConfig,
+    pub(crate) scenario: Scenario,
+    pub(crate) truth_ws: Workspace,
+    pub(crate) belief_ws: Workspace,
+    pub(crate) belief_points: Vec<Point>,
+    pub(crate) free_belief: Vec<bool>,
+    pub(crate) n_free_belief: usize,
+    pub(crate) free_truth_cells: Vec<usize>,
+    pub(crate) sensing: SensingModel,
+    pub(crate) target_model: TargetModel,
+    pub(crate) planner: PlannerConfig,
     /// gamma(t) of J_tot (the scenario's schedule, validated once).
-    gamma: GammaSchedule,
+    pub(crate) gamma: GammaSchedule,
     /// Where each episode's ground truth comes from (shared by the sims of a batch).
     truth_source: Arc<TruthSource>,
-    ep: Option<Episode>,
+    pub(crate) ep: Option<Episode>,
 }
 
 /// The ground truth of an episode: simulated from the seed, or the user's map.
@@ -256,7 +257,7 @@ enum TruthSource {
 }
 
 #[inline(always)]
-fn clip(v: f64, lo: f32, hi: f32) -> f32 {
+pub(crate) fn clip(v: f64, lo: f32, hi: f32) -> f32 {
     (v as f32).clamp(lo, hi)
 }
 
@@ -464,7 +465,7 @@ impl Sim {
         Ok((obs, info))
     }
 
-    fn truth_cell(&self, q: Point) -> usize {
+    pub(crate) fn truth_cell(&self, q: Point) -> usize {
         self.truth_ws.cell_of(q).expect("the robot is always inside the workspace")
     }
 
@@ -605,22 +606,35 @@ impl Sim {
 
     fn observe_with_stats(&self) -> Result<(Observation, MapStats)> {
         let ep = self.episode()?;
+        let (maps, stats) = self.belief_maps(&ep.predictor, &ep.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum);
+        Ok((self.observation(maps, ep.robot, &ep.kf, ep.t), stats))
+    }
+
+    /// The observation maps of a belief (`predictor` and its measured belief cells) and their
+    /// statistics against the truth, O(M).
+    pub(crate) fn belief_maps(
+        &self,
+        predictor: &ChannelPredictor,
+        measured_belief: &[bool],
+        truth_on_belief: &[f64],
+        truth_sq_sum: f64,
+    ) -> (Vec<f32>, MapStats) {
         let s = &self.scenario;
         let m = self.belief_points.len();
         let mut maps = vec![0f32; N_MAPS * m];
         let inv_sd = 1.0 / s.channel.alpha_db2.sqrt();
         let (mut sum_var, mut sum_err2) = (0.0, 0.0);
         let (mut mean, mut var) = (Vec::with_capacity(m), Vec::with_capacity(m));
-        ep.predictor.belief_maps_into(&mut mean, &mut var);
+        predictor.belief_maps_into(&mut mean, &mut var);
         let (snr_std, rest) = maps.split_at_mut(2 * m);
         let (snr_map, std_map) = snr_std.split_at_mut(m);
         fill_snr_std_maps(&mean, &var, s.threshold_db, inv_sd, snr_map, std_map);
         probability_above_f32_into(&mean, &var, s.threshold_db, &mut rest[..m]);
         for (i, (&mu, &v)) in mean.iter().zip(&var).enumerate() {
             maps[3 * m + i] = f32::from(u8::from(self.free_belief[i]));
-            maps[4 * m + i] = f32::from(u8::from(ep.measured_belief[i]));
+            maps[4 * m + i] = f32::from(u8::from(measured_belief[i]));
             if self.free_belief[i] {
-                let e = mu - ep.truth_on_belief[i];
+                let e = mu - truth_on_belief[i];
                 sum_var += v;
                 sum_err2 += e * e;
             }
@@ -629,17 +643,23 @@ impl Sim {
         let stats = MapStats {
             avg_var_db2: sum_var / n,
             mse_db2: sum_err2 / n,
-            anmse: sum_var / ep.truth_sq_sum,
-            anmse_realized: sum_err2 / ep.truth_sq_sum,
+            anmse: sum_var / truth_sq_sum,
+            anmse_realized: sum_err2 / truth_sq_sum,
         };
+        (maps, stats)
+    }
+
+    /// The observation of a robot at `robot` after `t` steps with the maps of its belief and
+    /// the base station's filter `kf`.
+    pub(crate) fn observation(&self, maps: Vec<f32>, robot: Point, kf: &PacketDropKalman, t: usize) -> Observation {
+        let s = &self.scenario;
         let (x0, x1) = self.truth_ws.x_bounds();
         let (y0, y1) = self.truth_ws.y_bounds();
-        let norm = |p: Point| [2.0 * (p[0] - x0) / (x1 - x0) - 1.0, 2.0 * (p[1] - y0) / (y1 - y0) - 1.0];
-        let r = norm(ep.robot);
-        let robot = [clip(r[0], -1.0, 1.0), clip(r[1], -1.0, 1.0)];
+        let r = self.normalised(robot);
+        let robot_n = [clip(r[0], -1.0, 1.0), clip(r[1], -1.0, 1.0)];
         let target = s.task.has_target().then(|| {
-            let (x, p) = ep.kf.predict();
-            let t = norm(x);
+            let (x, p) = kf.predict();
+            let t = self.normalised(x);
             let (sx, sy) = (p[0][0].sqrt(), p[1][1].sqrt());
             let corr = if sx > 0.0 && sy > 0.0 { p[0][1] / (sx * sy) } else { 0.0 };
             [
@@ -648,14 +668,20 @@ impl Sim {
                 clip(sx / (0.5 * (x1 - x0)), 0.0, TARGET_STD_CLIP),
                 clip(sy / (0.5 * (y1 - y0)), 0.0, TARGET_STD_CLIP),
                 clip(corr, -1.0, 1.0),
-                clip(2.0 * (x[0] - ep.robot[0]) / (x1 - x0), -TARGET_REL_CLIP, TARGET_REL_CLIP),
-                clip(2.0 * (x[1] - ep.robot[1]) / (y1 - y0), -TARGET_REL_CLIP, TARGET_REL_CLIP),
+                clip(2.0 * (x[0] - robot[0]) / (x1 - x0), -TARGET_REL_CLIP, TARGET_REL_CLIP),
+                clip(2.0 * (x[1] - robot[1]) / (y1 - y0), -TARGET_REL_CLIP, TARGET_REL_CLIP),
             ]
         });
-        let time = [clip(ep.t as f64 / s.max_episode_steps as f64, 0.0, 1.0)];
-        let gamma =
-            if s.task == Task::CommAware { Some([clip(self.gamma.gamma(ep.t), 0.0, GAMMA_CLIP)]) } else { None };
-        Ok((Observation { maps, robot, target, time, gamma }, stats))
+        let time = [clip(t as f64 / s.max_episode_steps as f64, 0.0, 1.0)];
+        let gamma = if s.task == Task::CommAware { Some([clip(self.gamma.gamma(t), 0.0, GAMMA_CLIP)]) } else { None };
+        Observation { maps, robot: robot_n, target, time, gamma }
+    }
+
+    /// `p` [m] mapped affinely from W onto [-1, 1]^2 (unclipped).
+    pub(crate) fn normalised(&self, p: Point) -> [f64; 2] {
+        let (x0, x1) = self.truth_ws.x_bounds();
+        let (y0, y1) = self.truth_ws.y_bounds();
+        [2.0 * (p[0] - x0) / (x1 - x0) - 1.0, 2.0 * (p[1] - y0) / (y1 - y0) - 1.0]
     }
 
     /// The shape and bounds of each observation entry, in the order of the Dict.

@@ -195,7 +195,7 @@ impl Scenario {
 /// The error of an unknown override key: names the nearest valid key ("did you mean ...?") when
 /// one is within edit distance 3 (and less than the key's length), else points to
 /// `Scenario.keys()`.
-pub(super) fn unknown_key(key: &str, valid: &[&str]) -> CoreError {
+pub(crate) fn unknown_key(key: &str, valid: &[&str]) -> CoreError {
     let best = valid.iter().map(|k| (edit_distance(key, k), *k)).min_by_key(|(d, _)| *d);
     let hint = match best {
         Some((d, k)) if d <= 3 && d < key.chars().count() => format!("did you mean {k:?}?"),

@@ -69,7 +69,7 @@ impl Value {
     }
 
     /// A non-negative integer.
-    pub(super) fn count(&self, key: &str) -> Result<usize> {
+    pub(crate) fn count(&self, key: &str) -> Result<usize> {
         match *self {
             Self::Int(i) if i >= 0 => Ok(i as usize),
             Self::Int(i) => Err(CoreError::invalid(key, format!("must be >= 0, got {i}"))),
@@ -94,7 +94,7 @@ impl Value {
     }
 
     /// All numbers of a (possibly nested) list or array, row-major, with the outer shape.
-    pub(super) fn floats(&self, key: &str) -> Result<(Vec<usize>, Vec<f64>)> {
+    pub(crate) fn floats(&self, key: &str) -> Result<(Vec<usize>, Vec<f64>)> {
         match self {
             Self::Array { shape, data } => Ok((shape.clone(), data.clone())),
             Self::List(items) => {
@@ -148,7 +148,7 @@ fn type_error(key: &str, expected: &str, got: &Value) -> CoreError {
 }
 
 /// A list of floats.
-pub(super) fn float_list(v: &[f64]) -> Value {
+pub(crate) fn float_list(v: &[f64]) -> Value {
     Value::List(v.iter().map(|x| Value::Float(*x)).collect())
 }
 

@@ -1,0 +1,207 @@
+//! Bindings of `commaware_core::team`: `Team` (conversion only).
+
+use commaware_core::sim::{ActionType, Info};
+use commaware_core::team::{TEAM_KEYS, TEAM_PRESETS, Team, TeamInfo, TeamObservation, TeamPlanner, TeamScenario};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::convert;
+use crate::error::{Named, core, exclusive, shared};
+use crate::sim::{
+    ObsShapes, PyScenario, actions, actions_to_py, f32_array, from_value, horizon_config, info_dict, obs_dict, shapes,
+    to_value,
+};
+
+fn team_scenario_from(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<TeamScenario> {
+    let mut pairs = Vec::new();
+    if let Some(kw) = overrides {
+        for (k, v) in kw.iter() {
+            let key: String = k.extract()?;
+            let value = to_value(&key, &v)?;
+            pairs.push((key, value));
+        }
+    }
+    core(TeamScenario::preset(preset).and_then(|s| s.with_overrides(pairs)))
+}
+
+fn team_obs<'py>(py: Python<'py>, obs: &[TeamObservation], sh: &ObsShapes, n: usize) -> PyResult<Bound<'py, PyList>> {
+    let items = obs
+        .iter()
+        .map(|o| {
+            let d = obs_dict(py, &[&o.obs], sh)?;
+            d.set_item("others", f32_array(py, vec![n - 1, 2], o.others.clone())?)?;
+            Ok(d)
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    PyList::new(py, items)
+}
+
+fn infos_list<'py>(py: Python<'py>, infos: &[Info]) -> PyResult<Bound<'py, PyList>> {
+    PyList::new(py, infos.iter().map(|i| info_dict(py, i)).collect::<PyResult<Vec<_>>>()?)
+}
+
+fn team_info<'py>(py: Python<'py>, t: &TeamInfo) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("trace_p", t.trace_p)?;
+    d.set_item("anmse", t.anmse)?;
+    d.set_item("anmse_realized", t.anmse_realized)?;
+    d.set_item("prediction_mse", t.prediction_mse)?;
+    d.set_item("n_measurements", t.n_measurements)?;
+    d.set_item("n_received", t.n_received)?;
+    Ok(d)
+}
+
+/// N robots over one base station (`commaware_core::team`): `Team(preset="team_tracking", **overrides)`
+/// with the keys of `Scenario` plus `n_robots` and `robot_starts`.
+#[pyclass(name = "Team", module = "commaware._core")]
+pub struct PyTeam {
+    inner: Team,
+}
+
+impl Named for PyTeam {
+    const WHAT: (&'static str, &'static str) = ("team", "commaware._core.Team");
+}
+
+type PyTeamStep<'py> = (Bound<'py, PyList>, f64, Vec<f64>, Bound<'py, PyList>, Bound<'py, PyDict>);
+
+#[pymethods]
+impl PyTeam {
+    #[new]
+    #[pyo3(signature = (preset = "team_tracking", **overrides))]
+    fn new(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        Ok(Self { inner: core(Team::new(team_scenario_from(preset, overrides)?))? })
+    }
+
+    /// Names of the team presets (every `Scenario` preset is one too, with one robot).
+    #[staticmethod]
+    fn presets() -> Vec<&'static str> {
+        TEAM_PRESETS.to_vec()
+    }
+
+    /// The keys beyond `Scenario.keys()`.
+    #[staticmethod]
+    fn team_keys() -> Vec<&'static str> {
+        TEAM_KEYS.to_vec()
+    }
+
+    /// The single-robot scenario every robot shares.
+    #[getter]
+    fn scenario(slf: &Bound<'_, Self>) -> PyResult<PyScenario> {
+        Ok(PyScenario { inner: shared(slf)?.inner.scenario().scenario.clone() })
+    }
+
+    /// Every field (the scenario's and the team's) as a dict of plain values.
+    fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let d = PyDict::new(py);
+        for (k, v) in shared(slf)?.inner.scenario().to_values() {
+            d.set_item(k, from_value(py, &v)?)?;
+        }
+        Ok(d)
+    }
+
+    /// Number of robots N.
+    #[getter]
+    fn n_robots(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.n_robots())
+    }
+
+    /// Steps since the last reset.
+    #[getter]
+    fn t(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.t())
+    }
+
+    /// Starts an episode from `seed`; returns `(observations, infos, team_info)`, one
+    /// observation dict (`Sim`'s keys plus `others`, (N - 1, 2)) and one info dict per robot.
+    fn reset<'py>(
+        slf: &Bound<'py, Self>,
+        seed: u64,
+    ) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyList>, Bound<'py, PyDict>)> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let team = &mut this.inner;
+        let (obs, infos, t) = core(py.detach(|| team.reset(seed)))?;
+        let n = this.inner.n_robots();
+        let sh = shapes(&this.inner.scenario().scenario, false);
+        Ok((team_obs(py, &obs, &sh, n)?, infos_list(py, &infos)?, team_info(py, &t)?))
+    }
+
+    /// One step of every robot: `actions` float (N, 2), or int (N,) for discrete actions.
+    /// Returns `(observations, reward, terms, infos, team_info)`: the shared reward, each robot's
+    /// own term, per-robot infos and the station's.
+    fn step<'py>(slf: &Bound<'py, Self>, actions: &Bound<'py, PyAny>) -> PyResult<PyTeamStep<'py>> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let n = this.inner.n_robots();
+        let discrete = this.inner.scenario().scenario.action_type == ActionType::Discrete;
+        let a = self::actions("actions", actions, discrete, Some(n))?;
+        let team = &mut this.inner;
+        let st = core(py.detach(|| team.step(&a)))?;
+        let sh = shapes(&this.inner.scenario().scenario, false);
+        Ok((team_obs(py, &st.obs, &sh, n)?, st.reward, st.terms, infos_list(py, &st.infos)?, team_info(py, &st.team)?))
+    }
+
+    /// `{key: (low, high)}` of one robot's observation (`others` included).
+    fn observation_bounds<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let this = shared(slf)?;
+        let d = PyDict::new(py);
+        for b in this.inner.sim().observation_bounds() {
+            d.set_item(b.name, (f32_array(py, b.shape.clone(), b.low)?, f32_array(py, b.shape, b.high)?))?;
+        }
+        let m = 2 * (this.inner.n_robots() - 1);
+        let shape = vec![this.inner.n_robots() - 1, 2];
+        d.set_item("others", (f32_array(py, shape.clone(), vec![-1.0; m])?, f32_array(py, shape, vec![1.0; m])?))?;
+        Ok(d)
+    }
+
+    /// Every robot's planner action: `team` `"independent"` or `"sequential"`, `objective` a
+    /// `planner_action` objective or `"trace_p"` (the team's A-optimal objective); float32 (N, 2)
+    /// or int64 (N,).
+    #[pyo3(signature = (team, objective, gamma = None, horizon = None, beam_width = None))]
+    fn planner_actions<'py>(
+        slf: &Bound<'py, Self>,
+        team: &str,
+        objective: &str,
+        gamma: Option<f64>,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
+        let hz = horizon_config(horizon, beam_width)?;
+        let planner = core(TeamPlanner::from_name(team))?;
+        let this = shared(slf)?;
+        let discrete = this.inner.scenario().scenario.action_type == ActionType::Discrete;
+        let inner = &this.inner;
+        let out = core(py.detach(|| inner.planner_actions(planner, objective, gamma, &hz)))?;
+        actions_to_py(py, &out, discrete)
+    }
+
+    /// The robots' positions q_i(t) [m], shape (N, 2).
+    fn positions<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        let p = core(shared(slf)?.inner.positions())?;
+        Ok(convert::points_to_py(slf.py(), &p).into_any())
+    }
+
+    /// Robot `robot`'s positions q(0..t) [m], shape (t + 1, 2).
+    fn trajectory<'py>(slf: &Bound<'py, Self>, robot: usize) -> PyResult<Bound<'py, PyAny>> {
+        let this = shared(slf)?;
+        Ok(convert::points_to_py(slf.py(), core(this.inner.trajectory(robot))?).into_any())
+    }
+
+    /// The true target position x(t) [m], shape (2,) (the truth: for records, never for a policy).
+    fn target<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        let p = core(shared(slf)?.inner.target())?;
+        Ok(convert::to_py1(slf.py(), p.to_vec()).into_any())
+    }
+
+    /// Undelivered channel measurements of robot `robot`.
+    fn backlog(slf: &Bound<'_, Self>, robot: usize) -> PyResult<usize> {
+        core(shared(slf)?.inner.backlog_len(robot))
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTeam>()
+}
