@@ -22,7 +22,7 @@ $(VENV)/.base: pyproject.toml
 	touch $@
 
 $(VENV)/.train: $(VENV)/.base
-	$(PY) -m pip install -q $$($(DEPS) train ray)
+	$(PY) -m pip install -q $$($(DEPS) train ray team)
 	touch $@
 
 $(VENV)/.docs: $(VENV)/.base

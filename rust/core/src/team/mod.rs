@@ -157,6 +157,18 @@ impl Episode {
     }
 }
 
+/// One robot's move of a step, before any delivery.
+struct Move {
+    q: Point,
+    moved: bool,
+    m: Measurement,
+    new: bool,
+    var: f64,
+    alpha_hat: f64,
+    p_connect: f64,
+    received: bool,
+}
+
 /// A generator that is never drawn from (it fills the moved-out slot of the single-robot episode).
 fn stream_placeholder() -> ChaCha8Rng {
     rand::SeedableRng::seed_from_u64(0)
@@ -338,14 +350,13 @@ impl Team {
             })
             .collect();
         let mut out = Vec::with_capacity(ep.robots.len());
-        for i in 0..ep.robots.len() {
+        for (i, info) in infos.iter_mut().enumerate() {
             let (maps, stats) = match &ep.robots[i].private {
                 Some(p) => sim.belief_maps(&p.predictor, &p.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum),
                 None => (station_maps.clone(), station_stats),
             };
             let r = &mut ep.robots[i];
             r.stats = stats;
-            let info = &mut infos[i];
             info.anmse = stats.anmse;
             info.anmse_realized = stats.anmse_realized;
             info.prediction_mse = stats.mse_db2;
@@ -396,16 +407,6 @@ impl Team {
 
         // Each robot moves, reads its belief at its new cell (before any delivery of this
         // step) and measures the truth there.
-        struct Move {
-            q: Point,
-            moved: bool,
-            m: Measurement,
-            new: bool,
-            var: f64,
-            alpha_hat: f64,
-            p_connect: f64,
-            received: bool,
-        }
         let mut moves = Vec::with_capacity(n);
         for (i, u) in us.iter().enumerate() {
             let q = ep.robots[i].pos;

@@ -1,0 +1,161 @@
+"""PettingZoo environments of a team: N robots over one base station's belief (``commaware._core.Team``).
+
+The convention of PettingZoo's own modules: ``parallel_env(**kwargs)`` builds the
+:class:`pettingzoo.ParallelEnv`, ``env(**kwargs)`` the AEC env through PettingZoo's
+``parallel_to_aec``. Two environments:
+
+| module | task | default preset |
+|---|---|---|
+| :mod:`commaware.team.tracking` | team target tracking | ``team_tracking`` |
+| :mod:`commaware.team.learning` | team channel learning | ``team_learning`` |
+
+(``commaware.team.parallel_env(task=...)`` builds either.) Every number is computed in Rust
+(``commaware_core::team``; its module docs state the information model: only received packets
+reach the station, a robot plans on the station's belief plus its own undelivered measurements).
+
+- **Agents**: ``robot_0`` ... ``robot_{N-1}``; every step all act at once; no agent leaves before the
+  episode ends (truncation after ``max_cycles`` steps, default the scenario's ``max_episode_steps``).
+- **Observation** of each robot: the single-robot ``Dict`` of :mod:`commaware.envs` from its own belief
+  (``maps``, ``robot``, ``target`` relative to it, ``time``, ``gamma``) plus ``others``: the other robots'
+  positions, (N - 1, 2), normalised to [-1, 1] as ``robot``.
+- **Action**: the single-robot action space (``Box(-1, 1, (2,))`` or ``Discrete``).
+- **Reward**: shared, the team's objective (tracking: the sum of the robots' information terms, or minus
+  the station's tr P; channel learning: the decrease of the station's averaged variance over alpha);
+  ``infos[agent]["term"]`` is the robot's own term, ``infos[agent]["team"]`` the station's diagnostics
+  (``trace_p``, ``anmse``, ``n_measurements``, ``n_received``); the rest of ``infos[agent]`` is the
+  single-robot info of that robot.
+- **Seeding**: ``reset(seed=s)`` seeds a numpy generator that gives the u64 of each episode (as the
+  Gymnasium envs).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from commaware import _core
+from commaware.envs import action_space
+
+__all__ = ["TASKS", "TeamEnv", "env", "parallel_env"]
+
+#: task -> default preset.
+TASKS = {"target_tracking": "team_tracking", "channel_learning": "team_learning", "comm_aware": "team_tracking"}
+
+
+class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any]):
+    """A team of robots (module docs); ``TeamEnv(task, preset, max_cycles, **overrides)``, the overrides the keys
+    of ``Scenario`` plus ``n_robots`` and ``robot_starts``."""
+
+    metadata: ClassVar[dict[str, Any]] = {"name": "commaware_team_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(
+        self,
+        task: str = "target_tracking",
+        scenario: str | None = None,
+        max_cycles: int | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ):
+        if task not in TASKS:
+            raise ValueError(f"invalid task: {task!r}, expected one of {sorted(TASKS)}")
+        if "task" in overrides:
+            raise ValueError("invalid task: a keyword of the environment, not an override")
+        if render_mode is not None:
+            raise ValueError(f"invalid render_mode: {render_mode!r}, the team environments do not render yet")
+        if max_cycles is not None:
+            if "max_episode_steps" in overrides:
+                raise ValueError("invalid max_cycles: give max_cycles or max_episode_steps, not both")
+            overrides["max_episode_steps"] = max_cycles
+        self.render_mode = None
+        self._team = _core.Team(TASKS[task] if scenario is None else scenario, task=task, **overrides)
+        self.task = task
+        self.max_cycles = int(self._team.to_dict()["max_episode_steps"])
+        self.possible_agents = [f"robot_{i}" for i in range(self._team.n_robots)]
+        self.agents: list[str] = []
+        bounds = self._team.observation_bounds()
+        single = action_space(self._team.scenario)
+        self._obs_spaces = {
+            a: spaces.Dict({k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()})
+            for a in self.possible_agents
+        }
+        self._act_spaces = {a: action_space(self._team.scenario) for a in self.possible_agents}
+        self._discrete = isinstance(single, spaces.Discrete)
+        self._np_random: np.random.Generator | None = None
+
+    def observation_space(self, agent: str) -> spaces.Space[Any]:
+        return self._obs_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space[Any]:
+        return self._act_spaces[agent]
+
+    @property
+    def team(self) -> _core.Team:
+        """The Rust team (its planners: ``team.planner_actions``; the truth: ``team.target()``)."""
+        return self._team
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, Any]]]:
+        del options  # none are defined (PettingZoo's api_test passes some)
+        if seed is not None or self._np_random is None:
+            self._np_random, _ = seeding.np_random(seed)
+        obs, infos, team = self._team.reset(int(self._np_random.integers(0, 2**63)))
+        self.agents = list(self.possible_agents)
+        infos_by_agent = {a: {**i, "term": 0.0, "team": team} for a, i in zip(self.agents, infos, strict=True)}
+        return self._per_agent(obs), infos_by_agent
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, Any]]:
+        if not self.agents:
+            raise ValueError("invalid call: the episode has ended, call reset")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"invalid actions: one per agent, missing {missing}")
+        if self._discrete:
+            a = np.asarray([int(actions[x]) for x in self.agents], dtype=np.int64)
+        else:
+            a = np.asarray([np.asarray(actions[x], dtype=np.float64).reshape(2) for x in self.agents])
+        obs, reward, terms, infos, team = self._team.step(a)
+        truncated = self._team.t >= self.max_cycles
+        agents = self.agents
+        out = (
+            self._per_agent(obs),
+            dict.fromkeys(agents, float(reward)),
+            dict.fromkeys(agents, False),
+            dict.fromkeys(agents, truncated),
+            {x: {**i, "term": t, "team": team} for x, i, t in zip(agents, infos, terms, strict=True)},
+        )
+        if truncated:
+            self.agents = []
+        return out
+
+    def _per_agent(self, obs: list[dict[str, np.ndarray]]) -> dict[str, dict[str, np.ndarray]]:
+        return dict(zip(self.possible_agents, obs, strict=True))
+
+    def planner_actions(self, team: str, objective: str, **kwargs: Any) -> dict[str, Any]:
+        """The Rust team planner's actions by agent: ``team`` ``"independent"`` or ``"sequential"``, ``objective`` a
+        ``planner_action`` objective or ``"trace_p"`` (``commaware_core::team::planning``)."""
+        a = self._team.planner_actions(team, objective, **kwargs)
+        return {x: (int(a[i]) if self._discrete else a[i]) for i, x in enumerate(self.possible_agents)}
+
+    def render(self) -> None:
+        return None
+
+    def close(self) -> None:
+        pass
+
+
+def parallel_env(**kwargs: Any) -> TeamEnv:
+    """The parallel env (``TeamEnv(**kwargs)``)."""
+    return TeamEnv(**kwargs)
+
+
+def env(**kwargs: Any):
+    """The AEC env: PettingZoo's ``parallel_to_aec`` of :func:`parallel_env`."""
+    return parallel_to_aec(parallel_env(**kwargs))
