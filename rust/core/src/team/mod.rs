@@ -14,7 +14,8 @@
 //!   observations in information form (`PacketDropKalman::step_many`: the received robots'
 //!   Lambda_i^-1 add).
 //! - **The robots** hear the station without loss (the acknowledgement of Sec. III-B, here a
-//!   broadcast): each knows the station's filter and measurements. Robot i's belief is the
+//!   broadcast; the station transmits with more power than a robot, so the uplink is the link
+//!   that fails): each knows the station's filter and measurements. Robot i's belief is the
 //!   station's predictor plus its own backlog: the station's predictor itself while the backlog
 //!   is empty, otherwise a private copy (made when its first measurement is not delivered, then
 //!   given every measurement the station receives and its own new ones, dropped when its packet
@@ -269,10 +270,9 @@ impl Team {
         self.sim.reset(seed)?;
         let mut sim_ep = self.sim.ep.take().expect("reset just set it");
         let mut sensing_rng0 = Some(std::mem::replace(&mut sim_ep.sensing_rng, stream_placeholder()));
-        let mut station = sim_ep.predictor;
-        if n > 1 {
-            station.reserve((n - 1) * self.sim.scenario.max_episode_steps);
-        }
+        // Sim's reset reserved one row per step; a larger team's station grows by doubling (a
+        // reserve of N rows per step would make every private copy N times larger).
+        let station = sim_ep.predictor;
         let free = &self.sim.free_truth_cells;
         let mut robots = Vec::with_capacity(n);
         for i in 0..n {
@@ -418,18 +418,35 @@ impl Team {
             let cell = sim.truth_cell(q);
             let c = sim.truth_ws.cell_center(cell);
             let y = ep.truth.snr_db()[cell];
-            let belief = ep.belief(i).0;
-            let (mean, var) = belief.predict(c)?;
             moves.push(Move {
                 q,
                 moved,
                 m: (cell, c, y),
                 new: !ep.knows(i, cell),
-                var,
-                alpha_hat: belief.alpha_db2(),
-                p_connect: probability_above(mean, var, s.threshold_db),
+                var: f64::NAN,
+                alpha_hat: ep.belief(i).0.alpha_db2(),
+                p_connect: f64::NAN,
                 received: y >= s.threshold_db,
             });
+        }
+        // The robots that read the station's belief predict in one call (one pass over the
+        // factor for up to four points), the others each on its own.
+        let on_station: Vec<usize> = (0..n).filter(|&i| ep.robots[i].private.is_none()).collect();
+        let centres: Vec<Point> = on_station.iter().map(|&i| moves[i].m.1).collect();
+        let mut predicted = vec![(f64::NAN, f64::NAN); n];
+        if !centres.is_empty() {
+            let (mean, var) = ep.station.predict_many(&centres)?;
+            for (k, &i) in on_station.iter().enumerate() {
+                predicted[i] = (mean[k], var[k]);
+            }
+        }
+        for (i, mv) in moves.iter_mut().enumerate() {
+            let (mean, var) = match &ep.robots[i].private {
+                Some(p) => p.predictor.predict(mv.m.1)?,
+                None => predicted[i],
+            };
+            mv.var = var;
+            mv.p_connect = probability_above(mean, var, s.threshold_db);
         }
 
         // The packets, in robot order: a received one delivers the backlog and the new
