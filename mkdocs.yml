@@ -82,6 +82,7 @@ nav:
   - User guide: guide.md
   - The benchmark: benchmark.md
   - Environments: environments.md
+  - Teams: team.md
   - Design notes: design.md
   - Reliability: reliability.md
   - Performance:

@@ -21,10 +21,10 @@ import time
 from typing import Any
 
 import numpy as np
+from commaware import _core
 
 from baselines import seeds as seed_splits
 from baselines.stats import mean_ci, paired_difference
-from commaware import _core
 
 
 def run_episode(team: _core.Team, policy: str, seed: int) -> dict[str, Any]:
@@ -87,6 +87,18 @@ def summary(result: dict[str, Any], reference: str | None, metric: str) -> list[
     return lines
 
 
+def steps_to_reach(episodes: list[dict[str, Any]], targets: list[dict[str, Any]]) -> np.ndarray:
+    """Per seed, the first step t (1-based) at which the station's ANMSE of ``episodes`` is at most the final ANMSE
+    of ``targets`` (the same seeds, e.g. one robot); ``inf`` where it never gets there."""
+    out = []
+    for e, r in zip(episodes, targets, strict=True):
+        if e["seed"] != r["seed"]:
+            raise ValueError(f"invalid targets: seed {r['seed']} against {e['seed']}: not paired")
+        below = np.flatnonzero(np.asarray(e["anmse"]) <= r["final_anmse"])
+        out.append(below[0] + 1.0 if below.size else np.inf)
+    return np.asarray(out)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", required=True)
@@ -96,6 +108,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--split", default="dev", choices=["dev", "test", "validation"])
     ap.add_argument("--n-robots", type=int, default=None)
+    ap.add_argument(
+        "--reach",
+        default=None,
+        help="a result JSON of the same seeds (e.g. --n-robots 1): report the steps each policy needs to reach its "
+        "first policy's final ANMSE",
+    )
+    ap.add_argument("--results", default=None, help="read the episodes from this JSON (of --out) instead of running")
     ap.add_argument("--out", default=None, help="JSON file of every episode (written atomically)")
     args = ap.parse_args(argv)
     policies = args.policies.split(",")
@@ -103,10 +122,29 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"--reference {args.reference!r} is not one of --policies")
     overrides = {} if args.n_robots is None else {"n_robots": args.n_robots, "robot_starts": None}
     seeds = seed_splits.get_split(args.split).seeds(args.episodes)
-    result = evaluate(args.preset, policies, seeds, overrides)
-    result["split"] = args.split
+    if args.results:
+        with open(args.results) as f:
+            result = json.load(f)
+        result["runs"] = {p: result["runs"][p] for p in policies}
+    else:
+        result = evaluate(args.preset, policies, seeds, overrides)
+        result["split"] = args.split
     for line in summary(result, args.reference, args.metric):
         print(line)
+    if args.reach:
+        with open(args.reach) as f:
+            ref = json.load(f)
+        ref_policy = next(iter(ref["runs"]))
+        steps = int(_core.Team(args.preset, **overrides).to_dict()["max_episode_steps"])
+        for p, eps in result["runs"].items():
+            t = steps_to_reach(eps, ref["runs"][ref_policy])
+            frac = t / steps
+            print(
+                f"{p:28s} steps to reach {ref_policy} (N = {ref['overrides'].get('n_robots', '?')})'s final ANMSE: "
+                f"median {np.median(t):.0f} of {steps} ({np.median(frac):.2f}), mean fraction "
+                f"{np.mean(np.minimum(frac, 1.0)):.2f}, within half the steps on {100 * np.mean(frac <= 0.5):.0f} % "
+                "of seeds"
+            )
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         tmp = args.out + ".tmp"

@@ -81,3 +81,16 @@ def test_bad_input_raises_value_errors_naming_it():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="missing"):
         env.step({"robot_0": np.zeros(2)})
+
+
+def test_team_evaluation_is_paired_and_steps_to_reach_counts_from_one():
+    from baselines import team as team_eval
+
+    out = team_eval.evaluate("team_tracking", ["independent:tgt", "random"], range(10_000, 10_002), {})
+    assert [e["seed"] for e in out["runs"]["random"]] == [10_000, 10_001]
+    assert all(len(e["anmse"]) == 200 for e in out["runs"]["independent:tgt"])
+    eps = [{"seed": 1, "anmse": [0.5, 0.3, 0.1]}, {"seed": 2, "anmse": [0.5, 0.4, 0.3]}]
+    ref = [{"seed": 1, "final_anmse": 0.3}, {"seed": 2, "final_anmse": 0.2}]
+    assert team_eval.steps_to_reach(eps, ref).tolist() == [2.0, float("inf")]
+    with pytest.raises(ValueError, match="paired"):
+        team_eval.steps_to_reach(eps, ref[::-1])
