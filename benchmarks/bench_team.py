@@ -8,8 +8,9 @@ belief, which also takes the other robots' deliveries).
 
 The comparison is at equal station size k: the median team step over a window of 4 steps starting where the
 station holds k measurements (it ends at k + 4 N), against N times the median single-robot step (one ``Sim`` on
-the same sweep) over the 4 steps around the team window's middle, k + 2 (N - 1). Best of 3 episodes each. Measured in one process, one thread (``RAYON_NUM_THREADS=1``),
-interleaved, through the bare bindings (observation dicts included).
+the same sweep) over the 4 steps around the team window's middle, k + 2 (N - 1). Best of 3 episodes each.
+Measured in one process, one thread (``RAYON_NUM_THREADS=1``), interleaved, through the bare bindings
+(observation dicts included).
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ import os
 import time
 
 import numpy as np
-
 from commaware import _core
 
 K_AT = (200, 400)
