@@ -439,6 +439,15 @@ def _versions() -> dict[str, str]:
         "commaware": commaware.__version__,
         "numpy": np.__version__,
         "gymnasium": gymnasium.__version__,
+        # A torch agent's float32 kernels depend on the build and the CPU (the tests allow 1e-6 across machines).
+        **(
+            {
+                "torch": sys.modules["torch"].__version__,
+                "torch_cpu": sys.modules["torch"].backends.cpu.get_cpu_capability(),
+            }
+            if "torch" in sys.modules
+            else {}
+        ),
     }
 
 

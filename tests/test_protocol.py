@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import math
 import shlex
 from pathlib import Path
 
@@ -155,8 +156,8 @@ def test_every_committed_agent_has_a_test_split_result():
 @pytest.mark.slow
 @pytest.mark.parametrize("path", RESULT_FILES, ids=lambda p: p.parent.name)
 def test_test_split_result_file_reproduces(path, tmp_path):
-    """Rerunning a result file's command gives its episodes bit for bit (its first two seeds here, to stay
-    cheap), and its summary is what the statistics give on its per-episode values."""
+    """Rerunning a result file's command gives its episodes bit for bit (the agent's to 1e-6 across machines; its
+    first two seeds here, to stay cheap), and its summary is what the statistics give on its per-episode values."""
     pytest.importorskip("stable_baselines3")
     data = json.loads(path.read_text())
     assert data["split"] == "test" and data["episodes"] >= 200
@@ -175,8 +176,13 @@ def test_test_split_result_file_reproduces(path, tmp_path):
     for row in rows:
         recorded = data["per_episode"][f"{row['env']}|{row['scenario']}"][row["policy"]]
         i = recorded["seed"].index(int(row["seed"]))
+        # The planners are Rust: bit for bit on every machine. A torch agent is bit for bit on one machine (any
+        # run, process or thread count), but torch's float32 CPU kernels differ between CPUs and builds (PyTorch's
+        # reproducibility notes: not guaranteed across platforms), and a last-bit change of an action moves the
+        # episode by ~1e-9 relative (measured: 2.702988583 recorded, 2.702988582 on another EPYC, seed 1000000).
+        rel = 1e-6 if row["policy"].startswith("agent") else 0.0
         for key in ("mean_trace_p", "final_anmse", "episode_return", "delivery_ratio"):
-            assert float(row[key]) == recorded[key][i], (row["policy"], row["seed"], key)
+            assert math.isclose(float(row[key]), recorded[key][i], rel_tol=rel), (row["policy"], row["seed"], key)
     # The summary from the recorded episodes (an independent recomputation with the same statistics).
     reference = data["reference"]
     for row in data["summary"]:

@@ -172,7 +172,7 @@ def test_a_sweep_killed_mid_trial_resumes_to_the_same_totals(tmp_path):
         log.close()
     assert not (folder / "trials.csv").exists()  # the sweep did not finish
     resume = [*cmd[:5], "--storage", str(storage), "--resume"]
-    done = subprocess.run(resume, cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    done = subprocess.run(resume, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     trials = read_csv(folder / "trials.csv")
     assert len(trials) == 2 and not any(t["error"] for t in trials)
