@@ -429,9 +429,13 @@ impl Team {
                 received: y >= s.threshold_db,
             });
         }
-        // The robots that read the station's belief predict in one call (one pass over the
-        // factor for up to four points), the others each on its own.
-        let on_station: Vec<usize> = (0..n).filter(|&i| ep.robots[i].private.is_none()).collect();
+        // The first robot to deliver, if it reads the station's belief and brings a new
+        // measurement, predicts and adds in one pass over the factor (`predict_then_add`, the
+        // results of the two calls bit for bit), as `Sim::step`. The other robots that read the
+        // station's belief predict in one call (one pass for up to four points), before any
+        // delivery; those with a private belief each on its own.
+        let first = moves.iter().position(|m| m.received).filter(|&i| ep.robots[i].private.is_none() && moves[i].new);
+        let on_station: Vec<usize> = (0..n).filter(|&i| ep.robots[i].private.is_none() && Some(i) != first).collect();
         let centres: Vec<Point> = on_station.iter().map(|&i| moves[i].m.1).collect();
         let mut predicted = vec![(f64::NAN, f64::NAN); n];
         if !centres.is_empty() {
@@ -440,13 +444,10 @@ impl Team {
                 predicted[i] = (mean[k], var[k]);
             }
         }
-        for (i, mv) in moves.iter_mut().enumerate() {
-            let (mean, var) = match &ep.robots[i].private {
-                Some(p) => p.predictor.predict(mv.m.1)?,
-                None => predicted[i],
-            };
-            mv.var = var;
-            mv.p_connect = probability_above(mean, var, s.threshold_db);
+        for (i, p) in predicted.iter_mut().enumerate() {
+            if let Some(private) = &ep.robots[i].private {
+                *p = private.predictor.predict(moves[i].m.1)?;
+            }
         }
 
         // The packets, in robot order: a received one delivers the backlog and the new
@@ -459,6 +460,16 @@ impl Team {
             let r = &mut ep.robots[i];
             let mut packet = std::mem::take(&mut r.backlog);
             r.private = None;
+            if Some(i) == first {
+                let (_, c, y) = mv.m;
+                predicted[i] = ep.station.predict_then_add(c, Some((c, y)))?;
+                ep.measured_truth[mv.m.0] = true;
+                if let Some(b) = sim.belief_ws.cell_of(c) {
+                    ep.measured_belief[b] = true;
+                }
+                delivered.push(mv.m);
+                continue;
+            }
             if mv.new {
                 packet.push(mv.m);
             }
@@ -472,6 +483,10 @@ impl Team {
                     delivered.push(m);
                 }
             }
+        }
+        for (mv, &(mean, var)) in moves.iter_mut().zip(&predicted) {
+            mv.var = var;
+            mv.p_connect = probability_above(mean, var, s.threshold_db);
         }
         // A robot whose packet was dropped: its belief gets what the station received and its
         // own new measurement, which joins its backlog.
