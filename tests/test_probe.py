@@ -1,0 +1,89 @@
+"""train.probe (the supervised probe of the observation) and train.ladder's batched evaluation (issue 19)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from baselines.policies import make_policy
+from baselines.runner import make_env, run_episode
+from tests.test_envs import SMALL
+from train.config import parse_config
+from train.ladder import RUNGS, evaluate_batched
+from train.probe import build_net, collect, fit, map_lookup
+
+TRACKING = "commaware/TargetTracking-v0"
+KWARGS = {**SMALL, "max_episode_steps": 12}
+
+
+def test_map_lookup_is_the_cell_containing_the_position():
+    rng = np.random.default_rng(0)
+    maps = rng.random((50, 5, 6, 4)).astype(np.float32)
+    pos = rng.uniform(-1.2, 1.2, (50, 2))
+    got = map_lookup(maps, pos, channel=3)
+    for i in range(50):  # brute force: the cell whose [lo, hi) interval holds the position, edges clipped
+        x = (pos[i, 0] + 1) / 2 * 4
+        y = (pos[i, 1] + 1) / 2 * 6
+        col = min(max(int(np.floor(x)), 0), 3)
+        row = min(max(int(np.floor(y)), 0), 5)
+        assert got[i] == maps[i, 3, row, col]
+
+
+def test_collect_labels_are_the_planners_action_and_the_map_at_the_robot():
+    data = collect(TRACKING, [3, 4], explore=0.0, every=3, **KWARGS)
+    assert len(data["action"]) == 2 * 4  # steps 0, 3, 6, 9 of 12, two worlds, step-major
+    # explore=0: the behaviour is the greedy planner; replay world 4 in a single env
+    env = gym.make(TRACKING, **KWARGS)
+    obs, _ = env.reset(seed=4)
+    for t in range(12):
+        label = env.unwrapped.planner_action("tgt")
+        if t % 3 == 0:
+            row = 2 * (t // 3) + 1
+            np.testing.assert_array_equal(data["action"][row], label)
+            np.testing.assert_array_equal(data["obs"]["maps"][row], obs["maps"])
+            h, w = obs["maps"].shape[1:]
+            col = int((obs["robot"][0] + 1) / 2 * w)
+            r = int((obs["robot"][1] + 1) / 2 * h)
+            assert data["p_robot"][row, 0] == obs["maps"][2, min(r, h - 1), min(col, w - 1)]
+        obs, *_ = env.step(label)
+    with pytest.raises(ValueError, match="explore"):
+        collect(TRACKING, [3], explore=1.5, **KWARGS)
+
+
+def test_the_probe_network_fits_its_training_labels():
+    cfg = parse_config(
+        {
+            TRACKING: {
+                "n_envs": 2,
+                "n_timesteps": 64,
+                "policy": "train.policies.MapPolicy",
+                "policy_kwargs": "dict(net_arch=dict(pi=[16], vf=[16]), "
+                "features_extractor_kwargs=dict(channels=(8,), features_dim=16))",
+                "env_kwargs": {k: list(v) if isinstance(v, tuple) else v for k, v in KWARGS.items()},
+            }
+        }
+    )
+    train = collect(TRACKING, [0, 1, 2, 3], every=1, **KWARGS)
+    val = collect(TRACKING, [9000, 9001], every=1, **KWARGS)
+    env = gym.make(TRACKING, **KWARGS)
+    net = build_net(cfg, env.observation_space, env.action_space, 1, seed=0)
+    history = fit(net, train, val, "p_robot", epochs=30, lr=3e-3, batch_size=16)
+    assert history[-1]["train_mse"] < 0.5 * history[0]["train_mse"]
+
+
+def test_batched_evaluation_equals_the_harness():
+    seeds = [9000, 9001, 9002]
+    got = evaluate_batched(TRACKING, KWARGS, seeds, lambda o, v: v.unwrapped.planner_actions("tgt"))
+    env = make_env(TRACKING, None, KWARGS)
+    policy = make_policy("greedy_tgt", env)
+    want = [run_episode(env, policy, s).mean_trace_p for s in seeds]
+    np.testing.assert_allclose(got, want, rtol=1e-12)  # the same steps; only the summation order differs
+
+
+def test_every_rung_is_a_valid_scenario():
+    for overrides in RUNGS.values():
+        gym.make(TRACKING, scenario="paper_tracking", **overrides).reset(seed=0)
