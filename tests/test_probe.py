@@ -87,3 +87,38 @@ def test_batched_evaluation_equals_the_harness():
 def test_every_rung_is_a_valid_scenario():
     for overrides in RUNGS.values():
         gym.make(TRACKING, scenario="paper_tracking", **overrides).reset(seed=0)
+
+
+def test_egocentric_crop_is_the_window_around_the_robots_cell():
+    import torch
+    from gymnasium import spaces
+
+    from train.extractors import MapCNN
+
+    space = spaces.Dict(
+        {
+            "maps": spaces.Box(-1, 1, (3, 6, 5), np.float32),
+            "robot": spaces.Box(-1, 1, (2,), np.float32),
+            "time": spaces.Box(0, 1, (1,), np.float32),
+        }
+    )
+    ext = MapCNN(space, channels=(4,), features_dim=8, egocentric=5)
+    rng = np.random.default_rng(1)
+    maps = rng.random((20, 3, 6, 5)).astype(np.float32)
+    robot = rng.uniform(-1, 1, (20, 2)).astype(np.float32)
+    robot[0] = (-1.0, -1.0)  # corners: most of the window is outside
+    robot[1] = (0.9999, 0.9999)
+    got = ext.crop(torch.as_tensor(maps), torch.as_tensor(robot)).numpy()
+    for i in range(20):  # brute force
+        col = min(int(np.floor((robot[i, 0] + 1) / 2 * 5)), 4)
+        row = min(int(np.floor((robot[i, 1] + 1) / 2 * 6)), 5)
+        assert map_lookup(maps[i : i + 1], robot[i : i + 1], channel=1)[0] == maps[i, 1, row, col]
+        for a in range(5):
+            for b in range(5):
+                r, c = row - 2 + a, col - 2 + b
+                want = maps[i, :, r, c] if 0 <= r < 6 and 0 <= c < 5 else np.zeros(3)
+                np.testing.assert_array_equal(got[i, :, a, b], want)
+    obs = {"maps": torch.as_tensor(maps), "robot": torch.as_tensor(robot), "time": torch.zeros(20, 1)}
+    assert ext(obs).shape == (20, 8 + 3)
+    with pytest.raises(ValueError, match="egocentric"):
+        MapCNN(space, egocentric=4)

@@ -4,6 +4,11 @@ SB3's NatureCNN needs images of at least 36 x 36 (its 8x8/4 first layer); the ma
 (already scaled by the env). ``MapCNN``: ``len(channels)`` 3x3 convolutions of stride 2 (32 -> 16 -> 8 -> 4),
 one linear layer to ``features_dim``, then every other (vector) entry of the Dict observation, flattened and
 concatenated. Kept small on purpose: the learner dominates the wall time on 2 cores (docs/performance.md).
+
+``egocentric=S`` (issue 19) first crops the maps to S x S cells centred on the robot's cell (read from the
+``robot`` entry, normalised to [-1, 1]; cells outside the map are 0 in every channel, so "free space" = 0 marks
+them as not free): the CNN then sees the belief around the robot at fixed pixels, instead of having to find the
+robot's cell from a vector joined after it. With S = 2 max(H, W) - 1 nothing is cut off wherever the robot is.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ class MapCNN(BaseFeaturesExtractor):
         channels: output channels of the stride-2 3x3 convolutions.
         features_dim: width of the linear layer after the convolutions.
         map_key: the maps' key.
+        egocentric: 0 (the maps as they are) or the odd side S of the crop centred on the robot's cell.
+        robot_key: the entry with the robot's normalised position (x, y) in [-1, 1] (``egocentric`` only).
     """
 
     def __init__(
@@ -34,6 +41,8 @@ class MapCNN(BaseFeaturesExtractor):
         channels: Sequence[int] = (16, 32, 32),
         features_dim: int = 128,
         map_key: str = "maps",
+        egocentric: int = 0,
+        robot_key: str = "robot",
     ):
         if not isinstance(observation_space, gym.spaces.Dict) or map_key not in observation_space.spaces:
             raise ValueError(f"MapCNN needs a Dict observation space with {map_key!r}")
@@ -42,8 +51,16 @@ class MapCNN(BaseFeaturesExtractor):
             raise ValueError(f"MapCNN: {map_key!r} must be (C, H, W), got {maps.shape}")
         vector_keys = sorted(k for k in observation_space.spaces if k != map_key)
         vector_dim = sum(int(torch.tensor(observation_space[k].shape).prod()) for k in vector_keys)
+        if isinstance(egocentric, bool) or not isinstance(egocentric, int) or egocentric < 0:
+            raise ValueError(f"invalid egocentric: 0 or an odd crop size, got {egocentric!r}")
+        if egocentric and (egocentric % 2 == 0 or robot_key not in observation_space.spaces):
+            raise ValueError(f"invalid egocentric: an odd crop size and a {robot_key!r} entry, got {egocentric!r}")
         super().__init__(observation_space, features_dim + vector_dim)
         c, h, w = maps.shape
+        self.egocentric = int(egocentric)
+        self.robot_key = robot_key
+        if egocentric:
+            h = w = egocentric
         layers: list[nn.Module] = []
         in_c = c
         for out_c in channels:
@@ -57,7 +74,23 @@ class MapCNN(BaseFeaturesExtractor):
         self.map_key = map_key
         self.vector_keys = vector_keys
 
+    def crop(self, maps: torch.Tensor, robot: torch.Tensor) -> torch.Tensor:
+        """The (N, C, S, S) crop of ``maps`` (N, C, H, W) centred on the cells of ``robot`` (N, 2), 0 outside."""
+        n, _, h, w = maps.shape
+        half = self.egocentric // 2
+        col = torch.clamp(torch.floor((robot[:, 0] + 1.0) / 2.0 * w).long(), 0, w - 1)
+        row = torch.clamp(torch.floor((robot[:, 1] + 1.0) / 2.0 * h).long(), 0, h - 1)
+        padded = nn.functional.pad(maps, (half, half, half, half))  # cell (r, c) is now at (r + half, c + half)
+        offsets = torch.arange(self.egocentric, device=maps.device)
+        rows = (row[:, None] + offsets)[:, :, None]  # (N, S, 1): rows row - half .. row + half of the map
+        cols = (col[:, None] + offsets)[:, None, :]  # (N, 1, S)
+        out = padded[torch.arange(n, device=maps.device)[:, None, None], :, rows, cols]  # (N, S, S, C)
+        return out.permute(0, 3, 1, 2)
+
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
-        parts = [self.cnn(observations[self.map_key])]
+        maps = observations[self.map_key]
+        if self.egocentric:
+            maps = self.crop(maps, observations[self.robot_key])
+        parts = [self.cnn(maps)]
         parts += [observations[k].flatten(1) for k in self.vector_keys]
         return torch.cat(parts, dim=1)
