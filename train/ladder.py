@@ -137,8 +137,14 @@ def _table(result: dict[str, Any]) -> str:
         m = np.array([r["mean_trace_p"] for r in runs])
         cells = [f"{m[:, j].mean():.3f} [{m[:, j].min():.3f}, {m[:, j].max():.3f}]" for j in range(m.shape[1])]
         lines.append("| tr P, mean [min, max] over seeds | " + " | ".join(cells) + " |")
+        refs_mean = {k: float(np.mean(v)) for k, v in data["references"].items()}
+        if {"zero", "greedy_tgt"} <= set(refs_mean) and refs_mean["zero"] != refs_mean["greedy_tgt"]:
+            closed = (refs_mean["zero"] - m[:, -1].mean()) / (refs_mean["zero"] - refs_mean["greedy_tgt"])
+            lines.append(f"\nAt the end: {100 * closed:.0f} % of the gap from standing still to greedy J_tgt closed.")
         train_min = sum(r["train_s"] for r in runs) / 60
-        lines.append(f"\n(training {train_min:.1f} CPU-min for the {len(runs)} runs, evaluations excluded)\n")
+        lines.append(
+            f"\n(training wall time {train_min:.1f} min for the {len(runs)} runs, one core, evaluations excluded)\n"
+        )
     return "\n".join(lines)
 
 
