@@ -122,3 +122,30 @@ def test_egocentric_crop_is_the_window_around_the_robots_cell():
     assert ext(obs).shape == (20, 8 + 3)
     with pytest.raises(ValueError, match="egocentric"):
         MapCNN(space, egocentric=4)
+
+
+def test_target_channel_marks_the_predicted_targets_cell():
+    import torch
+    from gymnasium import spaces
+
+    from train.extractors import MapCNN
+
+    space = spaces.Dict(
+        {
+            "maps": spaces.Box(-1, 1, (2, 4, 4), np.float32),
+            "robot": spaces.Box(-1, 1, (2,), np.float32),
+            "target": spaces.Box(-3, 3, (7,), np.float32),
+        }
+    )
+    ext = MapCNN(space, channels=(4,), features_dim=8, egocentric=7, target_channel=True)
+    seen = {}
+    ext.cnn.register_forward_hook(lambda m, inp, out: seen.update(x=inp[0]))
+    target = torch.zeros(2, 7)
+    target[0, :2] = torch.tensor([-0.9, 0.6])  # cell (row 3, col 0)
+    target[1, :2] = torch.tensor([2.5, -2.5])  # outside: clipped to (row 0, col 3)
+    robot = torch.tensor([[-0.9, 0.6], [0.1, 0.1]])  # cells (3, 0) and (2, 2): the crop's centre is (3, 3)
+    ext({"maps": torch.zeros(2, 2, 4, 4), "robot": robot, "target": target})
+    marker = seen["x"][:, 2].numpy()
+    assert marker.sum() == 2
+    assert marker[0, 3, 3] == 1  # on the robot's cell
+    assert marker[1, 3 - 2 + 0, 3 - 2 + 3] == 1  # map (0, 3) relative to the robot's (2, 2)

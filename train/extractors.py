@@ -9,6 +9,8 @@ concatenated. Kept small on purpose: the learner dominates the wall time on 2 co
 ``robot`` entry, normalised to [-1, 1]; cells outside the map are 0 in every channel, so "free space" = 0 marks
 them as not free): the CNN then sees the belief around the robot at fixed pixels, instead of having to find the
 robot's cell from a vector joined after it. With S = 2 max(H, W) - 1 nothing is cut off wherever the robot is.
+``target_channel=True`` adds one map channel (before the crop): 1 at the cell of the predicted target
+x^(t+1|t) (``target[0:2]``, clipped to the map), 0 elsewhere, so the CNN sees where the target will be on the maps.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class MapCNN(BaseFeaturesExtractor):
         map_key: the maps' key.
         egocentric: 0 (the maps as they are) or the odd side S of the crop centred on the robot's cell.
         robot_key: the entry with the robot's normalised position (x, y) in [-1, 1] (``egocentric`` only).
+        target_channel: add the predicted target's cell as a map channel (``target`` entry, its first two values).
     """
 
     def __init__(
@@ -43,6 +46,7 @@ class MapCNN(BaseFeaturesExtractor):
         map_key: str = "maps",
         egocentric: int = 0,
         robot_key: str = "robot",
+        target_channel: bool = False,
     ):
         if not isinstance(observation_space, gym.spaces.Dict) or map_key not in observation_space.spaces:
             raise ValueError(f"MapCNN needs a Dict observation space with {map_key!r}")
@@ -56,7 +60,11 @@ class MapCNN(BaseFeaturesExtractor):
         if egocentric and (egocentric % 2 == 0 or robot_key not in observation_space.spaces):
             raise ValueError(f"invalid egocentric: an odd crop size and a {robot_key!r} entry, got {egocentric!r}")
         super().__init__(observation_space, features_dim + vector_dim)
+        if target_channel and "target" not in observation_space.spaces:
+            raise ValueError("invalid target_channel: the observation has no 'target' entry")
         c, h, w = maps.shape
+        c += int(bool(target_channel))
+        self.target_channel = bool(target_channel)
         self.egocentric = int(egocentric)
         self.robot_key = robot_key
         if egocentric:
@@ -74,12 +82,18 @@ class MapCNN(BaseFeaturesExtractor):
         self.map_key = map_key
         self.vector_keys = vector_keys
 
+    @staticmethod
+    def cells(pos: torch.Tensor, h: int, w: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(row, col) of the map cells of normalised positions ``pos`` (N, 2) in [-1, 1], clipped to the map."""
+        col = torch.clamp(torch.floor((pos[:, 0] + 1.0) / 2.0 * w).long(), 0, w - 1)
+        row = torch.clamp(torch.floor((pos[:, 1] + 1.0) / 2.0 * h).long(), 0, h - 1)
+        return row, col
+
     def crop(self, maps: torch.Tensor, robot: torch.Tensor) -> torch.Tensor:
         """The (N, C, S, S) crop of ``maps`` (N, C, H, W) centred on the cells of ``robot`` (N, 2), 0 outside."""
         n, _, h, w = maps.shape
         half = self.egocentric // 2
-        col = torch.clamp(torch.floor((robot[:, 0] + 1.0) / 2.0 * w).long(), 0, w - 1)
-        row = torch.clamp(torch.floor((robot[:, 1] + 1.0) / 2.0 * h).long(), 0, h - 1)
+        row, col = self.cells(robot, h, w)
         padded = nn.functional.pad(maps, (half, half, half, half))  # cell (r, c) is now at (r + half, c + half)
         offsets = torch.arange(self.egocentric, device=maps.device)
         rows = (row[:, None] + offsets)[:, :, None]  # (N, S, 1): rows row - half .. row + half of the map
@@ -89,6 +103,12 @@ class MapCNN(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         maps = observations[self.map_key]
+        if self.target_channel:
+            n, _, h, w = maps.shape
+            row, col = self.cells(observations["target"][:, 0:2], h, w)
+            marker = torch.zeros(n, 1, h, w, dtype=maps.dtype, device=maps.device)
+            marker[torch.arange(n, device=maps.device), 0, row, col] = 1.0
+            maps = torch.cat([maps, marker], dim=1)
         if self.egocentric:
             maps = self.crop(maps, observations[self.robot_key])
         parts = [self.cnn(maps)]
