@@ -24,6 +24,7 @@ MIRRORED = (
     "paper/RESULTS.md",
     "paper/figures/*.png",
     "train/README.md",
+    "train/ppo_scratch/*.png",
     "train/agents/README.md",
 )
 
