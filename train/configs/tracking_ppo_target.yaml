@@ -7,7 +7,7 @@
 #   python -m train.ladder --config train/configs/tracking_ppo.yaml       # the learning curves of train/README
 commaware/TargetTracking-v0:
   n_envs: 8
-  n_timesteps: 1000000
+  n_timesteps: 819200
   policy: train.policies.MapPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5, features_extractor_kwargs=dict(channels=(16, 32, 32), features_dim=128, egocentric=33, target_channel=True))"
   normalize: "dict(norm_obs=False, norm_reward=True)"
@@ -27,7 +27,7 @@ train:
   torch_threads: 1
   env_threads: 1
   checkpoint_freq: 40960
-  eval_freq: 81920
+  eval_freq: 163840
   eval_seed0: 9000
   eval_episodes: 100
   eval_baselines: [greedy_tgt]
