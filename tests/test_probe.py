@@ -1,0 +1,151 @@
+"""train.probe (the supervised probe of the observation) and train.ladder's batched evaluation (issue 19)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from baselines.policies import make_policy
+from baselines.runner import make_env, run_episode
+from tests.test_envs import SMALL
+from train.config import parse_config
+from train.ladder import RUNGS, evaluate_batched
+from train.probe import build_net, collect, fit, map_lookup
+
+TRACKING = "commaware/TargetTracking-v0"
+KWARGS = {**SMALL, "max_episode_steps": 12}
+
+
+def test_map_lookup_is_the_cell_containing_the_position():
+    rng = np.random.default_rng(0)
+    maps = rng.random((50, 5, 6, 4)).astype(np.float32)
+    pos = rng.uniform(-1.2, 1.2, (50, 2))
+    got = map_lookup(maps, pos, channel=3)
+    for i in range(50):  # brute force: the cell whose [lo, hi) interval holds the position, edges clipped
+        x = (pos[i, 0] + 1) / 2 * 4
+        y = (pos[i, 1] + 1) / 2 * 6
+        col = min(max(int(np.floor(x)), 0), 3)
+        row = min(max(int(np.floor(y)), 0), 5)
+        assert got[i] == maps[i, 3, row, col]
+
+
+def test_collect_labels_are_the_planners_action_and_the_map_at_the_robot():
+    data = collect(TRACKING, [3, 4], explore=0.0, every=3, **KWARGS)
+    assert len(data["action"]) == 2 * 4  # steps 0, 3, 6, 9 of 12, two worlds, step-major
+    # explore=0: the behaviour is the greedy planner; replay world 4 in a single env
+    env = gym.make(TRACKING, **KWARGS)
+    obs, _ = env.reset(seed=4)
+    for t in range(12):
+        label = env.unwrapped.planner_action("tgt")
+        if t % 3 == 0:
+            row = 2 * (t // 3) + 1
+            np.testing.assert_array_equal(data["action"][row], label)
+            np.testing.assert_array_equal(data["obs"]["maps"][row], obs["maps"])
+            h, w = obs["maps"].shape[1:]
+            col = int((obs["robot"][0] + 1) / 2 * w)
+            r = int((obs["robot"][1] + 1) / 2 * h)
+            assert data["p_robot"][row, 0] == obs["maps"][2, min(r, h - 1), min(col, w - 1)]
+        obs, *_ = env.step(label)
+    with pytest.raises(ValueError, match="explore"):
+        collect(TRACKING, [3], explore=1.5, **KWARGS)
+
+
+def test_the_probe_network_fits_its_training_labels():
+    cfg = parse_config(
+        {
+            TRACKING: {
+                "n_envs": 2,
+                "n_timesteps": 64,
+                "policy": "train.policies.MapPolicy",
+                "policy_kwargs": "dict(net_arch=dict(pi=[16], vf=[16]), "
+                "features_extractor_kwargs=dict(channels=(8,), features_dim=16))",
+                "env_kwargs": {k: list(v) if isinstance(v, tuple) else v for k, v in KWARGS.items()},
+            }
+        }
+    )
+    train = collect(TRACKING, [0, 1, 2, 3], every=1, **KWARGS)
+    val = collect(TRACKING, [9000, 9001], every=1, **KWARGS)
+    env = gym.make(TRACKING, **KWARGS)
+    net = build_net(cfg, env.observation_space, env.action_space, 1, seed=0)
+    history = fit(net, train, val, "p_robot", epochs=30, lr=3e-3, batch_size=16)
+    assert history[-1]["train_mse"] < 0.5 * history[0]["train_mse"]
+
+
+def test_batched_evaluation_equals_the_harness():
+    seeds = [9000, 9001, 9002]
+    got = evaluate_batched(TRACKING, KWARGS, seeds, lambda o, v: v.unwrapped.planner_actions("tgt"))
+    env = make_env(TRACKING, None, KWARGS)
+    policy = make_policy("greedy_tgt", env)
+    want = [run_episode(env, policy, s).mean_trace_p for s in seeds]
+    np.testing.assert_allclose(got, want, rtol=1e-12)  # the same steps; only the summation order differs
+
+
+def test_every_rung_is_a_valid_scenario():
+    for overrides in RUNGS.values():
+        gym.make(TRACKING, scenario="paper_tracking", **overrides).reset(seed=0)
+
+
+def test_egocentric_crop_is_the_window_around_the_robots_cell():
+    import torch
+    from gymnasium import spaces
+
+    from train.extractors import MapCNN
+
+    space = spaces.Dict(
+        {
+            "maps": spaces.Box(-1, 1, (3, 6, 5), np.float32),
+            "robot": spaces.Box(-1, 1, (2,), np.float32),
+            "time": spaces.Box(0, 1, (1,), np.float32),
+        }
+    )
+    ext = MapCNN(space, channels=(4,), features_dim=8, egocentric=5)
+    rng = np.random.default_rng(1)
+    maps = rng.random((20, 3, 6, 5)).astype(np.float32)
+    robot = rng.uniform(-1, 1, (20, 2)).astype(np.float32)
+    robot[0] = (-1.0, -1.0)  # corners: most of the window is outside
+    robot[1] = (0.9999, 0.9999)
+    got = ext.crop(torch.as_tensor(maps), torch.as_tensor(robot)).numpy()
+    for i in range(20):  # brute force
+        col = min(int(np.floor((robot[i, 0] + 1) / 2 * 5)), 4)
+        row = min(int(np.floor((robot[i, 1] + 1) / 2 * 6)), 5)
+        assert map_lookup(maps[i : i + 1], robot[i : i + 1], channel=1)[0] == maps[i, 1, row, col]
+        for a in range(5):
+            for b in range(5):
+                r, c = row - 2 + a, col - 2 + b
+                want = maps[i, :, r, c] if 0 <= r < 6 and 0 <= c < 5 else np.zeros(3)
+                np.testing.assert_array_equal(got[i, :, a, b], want)
+    obs = {"maps": torch.as_tensor(maps), "robot": torch.as_tensor(robot), "time": torch.zeros(20, 1)}
+    assert ext(obs).shape == (20, 8 + 3)
+    with pytest.raises(ValueError, match="egocentric"):
+        MapCNN(space, egocentric=4)
+
+
+def test_target_channel_marks_the_predicted_targets_cell():
+    import torch
+    from gymnasium import spaces
+
+    from train.extractors import MapCNN
+
+    space = spaces.Dict(
+        {
+            "maps": spaces.Box(-1, 1, (2, 4, 4), np.float32),
+            "robot": spaces.Box(-1, 1, (2,), np.float32),
+            "target": spaces.Box(-3, 3, (7,), np.float32),
+        }
+    )
+    ext = MapCNN(space, channels=(4,), features_dim=8, egocentric=7, target_channel=True)
+    seen = {}
+    ext.cnn.register_forward_hook(lambda m, inp, out: seen.update(x=inp[0]))
+    target = torch.zeros(2, 7)
+    target[0, :2] = torch.tensor([-0.9, 0.6])  # cell (row 3, col 0)
+    target[1, :2] = torch.tensor([2.5, -2.5])  # outside: clipped to (row 0, col 3)
+    robot = torch.tensor([[-0.9, 0.6], [0.1, 0.1]])  # cells (3, 0) and (2, 2): the crop's centre is (3, 3)
+    ext({"maps": torch.zeros(2, 2, 4, 4), "robot": robot, "target": target})
+    marker = seen["x"][:, 2].numpy()
+    assert marker.sum() == 2
+    assert marker[0, 3, 3] == 1  # on the robot's cell
+    assert marker[1, 3 - 2 + 0, 3 - 2 + 3] == 1  # map (0, 3) relative to the robot's (2, 2)
