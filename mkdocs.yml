@@ -94,6 +94,7 @@ nav:
       - Committed agents: train/agents/README.md
       - Planner fragility: benchmarks/planner_fragility.md
       - Planners' frontier: benchmarks/frontier.md
+      - Beam search before and after: benchmarks/beam_search.md
       - Planners' frontier, CommAware and ChannelLearning: benchmarks/frontier_secondary.md
       - Long run: benchmarks/long_run.md
       - Beta study: benchmarks/beta_study.md
