@@ -46,13 +46,17 @@ demo: setup-train
 # The final rows: every committed agent and its baselines, once, on the test split (baselines.seeds), each run's
 # result file written beside its agent (train/agents/<name>/test.json; an existing one is kept: --record refuses).
 # Paired against the best baseline. Episodes: >= 500 (paper_tracking: 1000, its tr P is heavy-tailed), or fewer
-# where the paired CI's half-width is already <= 5 % of the reference's mean (ChannelLearning: 200).
+# where the paired CI's half-width is already <= 5 % of the reference's mean (ChannelLearning: 200). The
+# `_ppo` agents (PPO from scratch, `agent:variant=ppo`) are paired against greedy J_tot, their goal's reference.
 FINAL = $(PY) -m baselines.evaluate --split test --no-plots
 TT_POLICIES = greedy_tot,greedy_tgt,unaware,random,nonmyopic
 final-rows: setup-train
 	$(FINAL) --env commaware/TargetTracking-v0 --scenario paper_tracking --policies $(TT_POLICIES),agent \
 		--reference nonmyopic --episodes 1000 --out runs/test/TargetTracking-v0_paper_tracking \
 		--record train/agents/TargetTracking-v0_paper_tracking/test.json
+	$(FINAL) --env commaware/TargetTracking-v0 --scenario paper_tracking \
+		--policies greedy_tot,greedy_tgt,unaware,random,agent:variant=ppo --reference greedy_tot --episodes 1000 \
+		--out runs/test/TargetTracking-v0_paper_tracking_ppo --record train/agents/TargetTracking-v0_paper_tracking_ppo/test.json
 	$(FINAL) --env commaware/TargetTracking-v0 --scenario tracking_wall --policies $(TT_POLICIES),agent \
 		--reference nonmyopic --episodes 500 --out runs/test/TargetTracking-v0_tracking_wall \
 		--record train/agents/TargetTracking-v0_tracking_wall/test.json

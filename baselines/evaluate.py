@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from baselines.backends import BACKENDS, Backend, LocalBackend, MissingExtraError, make_backend, run_jobs
-from baselines.policies import PolicySpec, committed_agent, parse_policy, parse_value, split_policy_list
+from baselines.policies import PolicySpec, parse_policy, parse_value, resolve_agent, split_policy_list
 from baselines.results import write_csv, write_figure, write_json
 from baselines.runner import (
     Chunk,
@@ -478,8 +478,8 @@ def _validate(
         raise ValueError(f"duplicate policies: {', '.join(duplicates)}")
     for env_id in env_ids:
         for sc in specs_sc:
-            if any(s.name == "agent" for s in specs):
-                committed_agent(env_id, sc.preset or default_preset(env_id))
+            for s in specs:
+                resolve_agent(s, env_id, sc.preset or default_preset(env_id))
         sc_labels = [sc.label_for(env_id) for sc in specs_sc]
         if len(set(sc_labels)) != len(sc_labels):
             raise ValueError(f"duplicate scenarios for {env_id}: {sc_labels} (give ScenarioSpec labels)")
@@ -777,15 +777,14 @@ def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
         for sc in config["scenarios"]:
             for pol in config["policies"]:
                 spec = parse_policy({"name": pol["name"], **pol["options"], "label": pol["label"]})
-                if spec.name == "agent":
-                    spec = committed_agent(env_id, sc["preset"] or default_preset(env_id))
+                spec = resolve_agent(spec, env_id, sc["preset"] or default_preset(env_id))
                 if spec.name != "sb3":
                     continue
                 path = Path(str(spec.options["path"]))
                 if path.is_absolute() and path.is_relative_to(Path.cwd()):
                     path = path.relative_to(Path.cwd())  # the checkout's path, the same on every machine
                 digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
-                key = pol["label"] if pol["name"] != "agent" else f"agent ({path.parent.name})"
+                key = pol["label"] if pol["name"] != "agent" else f"{pol['label']} ({path.parent.name})"
                 commit = _git("log", "-1", "--format=%H", "--", str(path))
                 out[key] = {"path": str(path), "sha256": digest, "commit": commit}
     return out

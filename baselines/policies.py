@@ -21,7 +21,8 @@ and works on a single env (one observation, one action) and on the native vector
 |  | ``sb3:RUN_DIR``, a ``train.ppo`` run folder: its ``model.zip``, else its last ``checkpoint/model.zip`` |
 | ``agent`` | the committed agent of the env and preset, ``train/agents/<Env>-v0_<preset>/`` (written by |
 |  | ``python -m train.export``; an ``sb3:`` spec once the preset is known: :func:`committed_agent`; |
-|  | ``baselines.evaluate`` resolves it per scenario) |
+|  | ``baselines.evaluate`` resolves it per scenario); ``agent:variant=V``: ``<Env>-v0_<preset>_V/`` |
+|  | (e.g. ``agent:variant=ppo``, PPO from scratch) |
 
 Loading an SB3 checkpoint needs the ``train`` extra (torch, stable-baselines3, sb3-contrib) and, for the agents
 of ``train/``, a checkout (their policy class lives in ``train.policies``): without them the spec fails at once
@@ -41,6 +42,7 @@ import copy
 import importlib
 import json
 import pickle
+import re
 import sys
 import zipfile
 from collections.abc import Mapping, Sequence
@@ -65,12 +67,14 @@ __all__ = [
     "RandomPolicy",
     "SB3Policy",
     "agent_name",
+    "check_variant",
     "checkpoint_policy_module",
     "committed_agent",
     "make_policy",
     "parse_policy",
     "parse_value",
     "require_sb3",
+    "resolve_agent",
     "split_policy_list",
 ]
 
@@ -109,8 +113,11 @@ _OPTIONS: dict[str, tuple[str, ...]] = {
     "lawnmower": (),
     "nonmyopic": ("objective", "gamma", "horizon", "beam_width"),
     "sb3": ("algo", "path"),
-    "agent": (),
+    "agent": ("variant",),
 }
+
+#: An agent variant's name (the folder suffix of another trainer's agent of the same preset, e.g. ``ppo``).
+_VARIANT = re.compile(r"[a-z0-9][a-z0-9_]*")
 
 #: stable-baselines3 algorithms by lower-case name (sb3_contrib's, when installed, are added on use).
 _SB3_CLASSES = {
@@ -221,6 +228,8 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
         objective = options.get("objective")
         if objective is not None and objective not in OBJECTIVES:
             raise ValueError(f"invalid objective {objective!r} of policy 'nonmyopic'; valid: {', '.join(OBJECTIVES)}")
+    if name == "agent":
+        check_variant(options.get("variant"))
     if "gamma" in options and options["gamma"] is not None:
         gamma = options["gamma"]
         if isinstance(gamma, bool) or not isinstance(gamma, (int, float)):
@@ -235,16 +244,41 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
     return PolicySpec(name, options, label)
 
 
-def agent_name(env_id: str, preset: str) -> str:
-    """The folder of the committed agent of ``env_id`` on ``preset`` in ``train/agents``: ``<Env>-v0_<preset>``."""
-    return f"{env_id.split('/')[-1]}_{preset}"
+def check_variant(variant: str | None) -> str | None:
+    """``variant`` if it is None or a variant name (lower-case letters, digits, ``_``), else a ValueError."""
+    if variant is not None and not (isinstance(variant, str) and _VARIANT.fullmatch(variant)):
+        raise ValueError(f"invalid variant {variant!r}: lower-case letters, digits and '_' (e.g. 'ppo')")
+    return variant
 
 
-def committed_agent(env_id: str, preset: str, agents_dir: str | Path | None = None) -> PolicySpec:
-    """The ``agent`` policy of ``env_id`` on ``preset``: the ``sb3:`` spec of its committed agent, labelled ``agent``.
+def agent_name(env_id: str, preset: str, variant: str | None = None) -> str:
+    """The folder of the committed agent of ``env_id`` on ``preset`` in ``train/agents``: ``<Env>-v0_<preset>``, or
+    ``<Env>-v0_<preset>_<variant>`` for a variant (another trainer's agent of the preset, e.g. ``ppo``: PPO from
+    scratch)."""
+    base = f"{env_id.split('/')[-1]}_{preset}"
+    return base if check_variant(variant) is None else f"{base}_{variant}"
+
+
+def resolve_agent(spec: PolicySpec, env_id: str, preset: str) -> PolicySpec:
+    """An ``agent`` spec as the ``sb3:`` spec of the committed agent (its variant's) of ``env_id`` on ``preset``,
+    keeping its label; any other spec as it is."""
+    if spec.name != "agent":
+        return spec
+    return committed_agent(env_id, preset, variant=spec.options.get("variant"), label=spec.label)
+
+
+def committed_agent(
+    env_id: str,
+    preset: str,
+    agents_dir: str | Path | None = None,
+    variant: str | None = None,
+    label: str = "agent",
+) -> PolicySpec:
+    """The ``agent`` policy of ``env_id`` on ``preset``: the ``sb3:`` spec of its committed agent (of ``variant``:
+    the folder :func:`agent_name` names), labelled ``label``.
 
     The folder (in ``agents_dir``, default :data:`AGENTS_DIR`) is one ``python -m train.export`` wrote: its
-    ``agent.json`` names the algorithm, env and preset.
+    ``agent.json`` names the algorithm, env, preset and variant.
 
     Raises:
         FileNotFoundError: no agent is committed for that env and preset (the message lists those that are), or
@@ -258,7 +292,7 @@ def committed_agent(env_id: str, preset: str, agents_dir: str | Path | None = No
             f"the committed agents live in train/agents of a checkout of commaware, and this one has none "
             f"({agents_dir} missing): {_TRAIN_EXTRA}"
         )
-    folder = agents_dir / agent_name(env_id, preset)
+    folder = agents_dir / agent_name(env_id, preset, variant)
     if not (folder / "model.zip").is_file():
         have = sorted(p.name for p in agents_dir.glob("*") if (p / "model.zip").is_file())
         raise FileNotFoundError(
@@ -272,10 +306,13 @@ def committed_agent(env_id: str, preset: str, agents_dir: str | Path | None = No
             f"{folder / AGENT_FILE} lacks {', '.join(missing)}: not an agent folder of train.export "
             f"(re-export it: python -m train.export {folder})"
         )
-    if (agent["env_id"], agent["preset"]) != (env_id, preset):
-        raise ValueError(f"{folder / AGENT_FILE} is the agent of {agent['env_id']} on {agent['preset']!r}")
+    if (agent["env_id"], agent["preset"], agent.get("variant")) != (env_id, preset, variant):
+        raise ValueError(
+            f"{folder / AGENT_FILE} is the agent of {agent['env_id']} on {agent['preset']!r} "
+            f"(variant {agent.get('variant')!r})"
+        )
     require_sb3(folder / "model.zip")
-    return PolicySpec("sb3", {"path": str(folder / "model.zip")}, "agent")
+    return PolicySpec("sb3", {"path": str(folder / "model.zip")}, label)
 
 
 #: How to get what loading an SB3 checkpoint needs.

@@ -113,7 +113,9 @@ def agents(records: Sequence[Mapping[str, Any]]) -> str:
     ]
     for record in records:
         rows = {r["policy"]: r for r in record["summary"]}
-        agent, ref = rows.get("agent"), rows[record["reference"]]
+        # The agent's row: ``agent``, or an ``agent:variant=V`` of the agent's variant.
+        agent = next((row for policy, row in rows.items() if policy.split(":")[0] == "agent"), None)
+        ref = rows[record["reference"]]
         if agent is None:
             continue
         folder = Path(next(v["path"] for k, v in record["agents"].items() if k.startswith("agent"))).parent

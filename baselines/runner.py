@@ -27,7 +27,7 @@ import commaware
 import gymnasium as gym
 import numpy as np
 
-from baselines.policies import Policy, PolicySpec, committed_agent, make_policy, parse_policy
+from baselines.policies import Policy, PolicySpec, make_policy, parse_policy, resolve_agent
 from baselines.seeds import DEV, seeds_from
 
 __all__ = [
@@ -339,8 +339,7 @@ def plan_chunks(
         for sc in scenarios:
             built = build_scenario(env_id, sc.preset, sc.overrides)
             for spec in policies:
-                if spec.name == "agent":
-                    spec = committed_agent(env_id, sc.preset or default_preset(env_id))
+                spec = resolve_agent(spec, env_id, sc.preset or default_preset(env_id))
                 for i in range(0, len(seeds), chunk_size):
                     part = tuple(seeds[i : i + chunk_size])
                     chunks.append(

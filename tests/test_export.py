@@ -18,7 +18,7 @@ import baselines.policies
 from baselines.backends import MissingExtraError
 from baselines.evaluate import evaluate
 from baselines.evaluate import main as evaluate_main
-from baselines.policies import committed_agent, parse_policy
+from baselines.policies import agent_name, committed_agent, parse_policy
 from baselines.runner import Chunk, run_chunk
 from tests.test_envs import SMALL
 from tests.test_train import AGENTS, TRACKING, tiny_config, write
@@ -110,7 +110,9 @@ def test_every_committed_agent_was_exported(path):
     assert (agent["env_id"], agent["preset"]) == (cfg.env_id, cfg.scenario)
     assert agent["algo"] == cfg.train["algo"] and agent["policy_module"] == "train.policies"
     assert agent["export_command"] == f"python -m train.export train/agents/{path.parent.name}"
-    assert committed_agent(cfg.env_id, cfg.scenario).options == {"path": str(path)}  # no algo written in
+    variant = agent.get("variant")  # PPO from scratch: <Env>_<preset>_ppo
+    assert path.parent.name == agent_name(cfg.env_id, cfg.scenario, variant)
+    assert committed_agent(cfg.env_id, cfg.scenario, variant=variant).options == {"path": str(path)}  # no algo
 
 
 def test_loading_an_agent_without_the_train_extra_or_a_checkout_says_so(monkeypatch, capsys, tmp_path):
@@ -148,3 +150,36 @@ def test_sb3_takes_a_run_folder_and_names_the_checkpoint_of_a_stopped_run(run, t
     assert "using its last checkpoint" in capsys.readouterr().err
     (record,) = run_chunk(Chunk(TRACKING, spec, (10000,), None, OVERRIDES))
     assert record.n_steps == 5
+
+
+@pytest.mark.slow  # a tiny real training run (the module's fixture)
+def test_a_variant_is_its_own_folder_and_policy(run, tmp_path, monkeypatch):
+    """``--variant ppo`` writes ``<Env>_<preset>_ppo`` (another trainer's agent beside the preset's own), which
+    ``agent:variant=ppo`` loads under its own label; re-exporting the folder keeps the variant."""
+    agents = tmp_path / "agents"
+    assert export_main([str(run), "--variant", "ppo", "--out", str(agents)]) == 0
+    folder = agents / f"{NAME}_ppo"
+    assert [p.name for p in agents.iterdir()] == [folder.name]
+    assert json.loads((folder / "agent.json").read_text())["variant"] == "ppo"
+    assert export_main([str(folder), "--out", str(agents)]) == 0  # the variant comes from the folder
+    assert sorted(p.name for p in agents.iterdir()) == [folder.name]
+    monkeypatch.setattr(baselines.policies, "AGENTS_DIR", agents)
+    assert committed_agent(TRACKING, "paper_tracking", variant="ppo").options == {"path": str(folder / "model.zip")}
+    with pytest.raises(FileNotFoundError, match=f"committed: {folder.name}"):
+        committed_agent(TRACKING, "paper_tracking")  # the preset's own agent is another folder
+    got = evaluate(
+        TRACKING,
+        None,
+        ["agent:variant=ppo", f"sb3:{run}"],
+        1,
+        workers=1,
+        overrides=OVERRIDES,
+        progress=False,
+        reference=None,
+    )
+    mine = {r.policy: r for r in got.records}
+    assert mine["agent:variant=ppo"].mean_trace_p == mine[f"sb3:{run}"].mean_trace_p
+    for bad in ("PPO", "a-b", ""):
+        with pytest.raises(ValueError, match="invalid variant"):
+            parse_policy(f"agent:variant={bad}" if bad else {"name": "agent", "variant": 3})
+    assert export_main([str(run), "--variant", "no way", "--out", str(agents)]) == 2

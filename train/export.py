@@ -1,4 +1,5 @@
-"""``python -m train.export RUN_DIR [--name <Env>_<preset>] [--model final|best|checkpoint] [--out train/agents]``.
+"""``python -m train.export RUN_DIR [--name <Env>_<preset>] [--model final|best|checkpoint] [--out train/agents]
+[--variant V]``.
 
 Writes the agent folder of a ``train.ppo`` run, everything a loader needs and nothing it has to guess (RL Zoo
 keeps its trained agents apart from the code the same way), atomically (a temporary folder, then a rename):
@@ -10,7 +11,7 @@ keeps its trained agents apart from the code the same way), atomically (a tempor
 | ``vecnormalize.pkl`` | the VecNormalize statistics saved with that model, if the config normalises |
 | ``agent.json`` | ``algo``, ``policy_module``, ``env_id``, ``preset``, ``overrides``, ``residual`` (the planner |
 |  | under a residual agent, or null), ``wrapper``, ``normalize``, ``num_timesteps`` (the model's), |
-|  | ``train_command`` and ``export_command`` (its ``--model`` says which model of the run it is) |
+|  | ``train_command``, ``export_command`` (its ``--model`` says which model of the run it is), ``variant`` |
 | ``config.yaml`` | the config the run was trained with (the run's copy) |
 | ``progress.json`` | the model's checkpoint record (steps, seed block) |
 | ``validation.json`` | the run's paired validations (``[]`` if it had none) |
@@ -36,7 +37,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from baselines.policies import AGENTS_DIR, agent_name, checkpoint_policy_module
+from baselines.policies import AGENTS_DIR, agent_name, check_variant, checkpoint_policy_module
 from baselines.residual import AGENT_FILE
 from baselines.results import atomic_write, replace_folder, write_json
 from train.config import ConfigError, TrainConfig, load_config
@@ -114,8 +115,11 @@ def export(
     model: str = "final",
     command: str | None = None,
     log=print,
+    variant: str | None = None,
 ) -> Path:
     """Writes the agent folder ``out/<name>`` of ``run``'s ``model`` (see the module docs); returns its path.
+    ``variant`` (default: that of ``run`` when it is an agent folder) names another trainer's agent of the preset,
+    ``<Env>_<preset>_<variant>`` (the ``agent:variant=V`` policy).
 
     Raises:
         FileNotFoundError: no such run folder, model or config (the message says what the run has).
@@ -130,7 +134,9 @@ def export(
         hint = f"; it has: {', '.join(f'--model {m}' for m in have)}" if have else ""
         raise FileNotFoundError(f"{run}: no {model} model ({source / 'model.zip'} missing){hint}")
     cfg = load_config(run / "config.yaml")
-    expected = agent_name(cfg.env_id, cfg.scenario or _default_preset(cfg.env_id))
+    if variant is None:
+        variant = _read_json(run / AGENT_FILE, {}).get("variant") if (run / AGENT_FILE).is_file() else None
+    expected = agent_name(cfg.env_id, cfg.scenario or _default_preset(cfg.env_id), check_variant(variant))
     if name is not None and name != expected:
         raise ConfigError(
             f"--name {name!r}: the `agent` policy looks up {expected!r} for this config ({cfg.env_id} on "
@@ -141,6 +147,7 @@ def export(
     summary = _read_json(summary_file) if summary_file is not None else None
     record = agent_record(cfg, source, _train_command(summary or {}))
     record["export_command"] = command
+    record["variant"] = variant
     # Everything is read before the folder is written: RUN_DIR may be the agent folder itself. The run's own files
     # are copied byte for byte.
     files = {"model.zip": source / "model.zip", "config.yaml": run / "config.yaml"}
@@ -207,11 +214,19 @@ def main(argv: list[str] | None = None) -> int:
         "(the last checkpoint of a stopped run, RUN_DIR/checkpoint)",
     )
     parser.add_argument("--out", default=str(AGENTS_DIR), help="the agents folder (default: train/agents)")
+    parser.add_argument(
+        "--variant",
+        default=None,
+        help="another trainer's agent of the preset: <Env>_<preset>_<variant>, the agent:variant=V policy "
+        "(e.g. ppo, PPO from scratch; default: none, or RUN_DIR's when it is an agent folder)",
+    )
     args = parser.parse_args(argv)
     command = "python -m train.export " + shlex.join(sys.argv[1:] if argv is None else argv)
     try:
-        export(args.run, args.name, args.out, args.model, command, log=lambda s: print(s, flush=True))
-    except (ConfigError, FileNotFoundError) as e:
+        export(
+            args.run, args.name, args.out, args.model, command, log=lambda s: print(s, flush=True), variant=args.variant
+        )
+    except (ConfigError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     return 0
