@@ -204,7 +204,10 @@ def test_committed_agent_steps_through_the_harness(path):
     metric = record.final_anmse if cfg.env_id.endswith("ChannelLearning-v0") else record.mean_trace_p
     assert record.n_steps == 4 and np.isfinite(metric)
     assert (path.parent / "vecnormalize.pkl").is_file() == ("normalize" in cfg.hyperparams)
-    assert path.parent.name == f"{cfg.env_id.split('/')[1]}_{cfg.scenario}"  # what the `agent` policy looks up
+    # What the `agent` policy looks up (`agent:variant=V`: the folder's suffix, recorded in agent.json).
+    variant = json.loads((path.parent / "agent.json").read_text()).get("variant")
+    suffix = "" if variant is None else f"_{variant}"
+    assert path.parent.name == f"{cfg.env_id.split('/')[1]}_{cfg.scenario}{suffix}"
 
 
 def test_some_agent_is_committed():
@@ -250,7 +253,8 @@ def test_a_run_killed_at_any_moment_resumes_to_the_same_total(tmp_path):
 def test_agent_policy_is_the_committed_agent_of_each_preset():
     from baselines.evaluate import evaluate
 
-    presets = sorted({p.parent.name.split("_", 1)[1] for p in AGENTS if p.parent.name.startswith("TargetTracking")})[:2]
+    own = [p for p in AGENTS if "variant" not in json.loads((p.parent / "agent.json").read_text())]  # not `_ppo`
+    presets = sorted({p.parent.name.split("_", 1)[1] for p in own if p.parent.name.startswith("TargetTracking")})[:2]
     overrides = {"max_episode_steps": 3}
     got = evaluate(TRACKING, presets, ["agent"], 1, workers=1, overrides=overrides, progress=False, reference=None)
     for preset, record in zip(presets, got.records, strict=True):
