@@ -257,6 +257,24 @@ enum TruthSource {
 }
 
 #[inline(always)]
+/// The target and the filter after step `t` are finite, else the error naming the unstable `target_a`.
+/// Unreachable within max_episode_steps (`Scenario::validated` bounds the growth); an episode run past
+/// it with an unstable A ends here instead of in NaNs.
+pub(crate) fn check_target_finite(
+    target: Point,
+    kf: &PacketDropKalman,
+    t: usize,
+    max_episode_steps: usize,
+) -> Result<()> {
+    if target.iter().all(|v| v.is_finite()) && kf.trace_p().is_finite() {
+        return Ok(());
+    }
+    Err(CoreError::InvalidState(format!(
+        "the target state overflowed at step {t}: target_a is unstable for an episode this long \
+         (max_episode_steps = {max_episode_steps})"
+    )))
+}
+
 pub(crate) fn clip(v: f64, lo: f32, hi: f32) -> f32 {
     (v as f32).clamp(lo, hi)
 }
@@ -551,16 +569,7 @@ impl Sim {
         let z = sample_observation(ep.target, lambda, &mut ep.sensing_rng)?;
         let received = y >= s.threshold_db;
         ep.kf.step(z, lambda, received)?;
-        if !(ep.target.iter().all(|v| v.is_finite()) && ep.kf.trace_p().is_finite()) {
-            // Unreachable within max_episode_steps (`Scenario::validated` bounds the growth);
-            // an episode run past it with an unstable A ends here instead of in NaNs.
-            return Err(CoreError::InvalidState(format!(
-                "the target state overflowed at step {}: target_a is unstable for an episode this long \
-                 (max_episode_steps = {})",
-                ep.t + 1,
-                s.max_episode_steps
-            )));
-        }
+        check_target_finite(ep.target, &ep.kf, ep.t + 1, s.max_episode_steps)?;
         let realized_innovation = if received { self.sensing.info_trace(q_next, ep.target) } else { 0.0 };
         ep.robot = q_next;
         ep.trajectory.push(q_next);

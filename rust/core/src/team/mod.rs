@@ -60,7 +60,7 @@ use crate::geometry::{Point, dist};
 use crate::planning::max_info_trace;
 use crate::prediction::{ChannelPredictor, probability_above};
 use crate::rng::{Stream, robot_stream};
-use crate::sim::{Action, Info, MapStats, Observation, RewardMode, Sim, Task, clip};
+use crate::sim::{Action, Info, MapStats, Observation, RewardMode, Sim, Task, check_target_finite, clip};
 use crate::tracking::{Mat2, PacketDropKalman, sample_observation};
 
 /// One robot's observation: `Sim`'s (maps of its belief, its position, the station's target
@@ -536,14 +536,7 @@ impl Team {
             observations.push((sample_observation(ep.target, lambda, &mut r.sensing_rng)?, lambda, mv.received));
         }
         ep.kf.step_many(&observations)?;
-        if !(ep.target.iter().all(|v| v.is_finite()) && ep.kf.trace_p().is_finite()) {
-            return Err(CoreError::InvalidState(format!(
-                "the target state overflowed at step {}: target_a is unstable for an episode this long \
-                 (max_episode_steps = {})",
-                ep.t + 1,
-                s.max_episode_steps
-            )));
-        }
+        check_target_finite(ep.target, &ep.kf, ep.t + 1, s.max_episode_steps)?;
         for (r, mv) in ep.robots.iter_mut().zip(&moves) {
             r.pos = mv.q;
             r.trajectory.push(mv.q);
