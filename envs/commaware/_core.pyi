@@ -1,5 +1,6 @@
 """Type stubs of the extension module commaware._core (checked by mypy.stubtest)."""
 
+from collections.abc import Sequence
 from typing import Any, Final, Literal, final
 
 import numpy as np
@@ -271,6 +272,28 @@ class GammaSchedule:
     def kind(self) -> str: ...
     def __getnewargs__(self) -> tuple[str, float, float | None, float | None, int | None]: ...
 
+#: The beam search's leaf features (``planning::value``), in order.
+LEAF_FEATURES: Final[list[str]]
+
+@final
+class LeafValue:
+    """A learned leaf value of the beam search: tanh MLP, ``V = out_offset + out_scale * mlp((f - mean) / std)``."""
+
+    def __new__(
+        cls,
+        weights: Sequence[ArrayLike],
+        biases: Sequence[ArrayLike],
+        feature_mean: ArrayLike,
+        feature_std: ArrayLike,
+        out_scale: float = 1.0,
+        out_offset: float = 0.0,
+    ) -> LeafValue: ...
+    @staticmethod
+    def constant(c: float) -> LeafValue: ...
+    def __call__(self, features: ArrayLike) -> NDArray[np.float64]: ...
+    @property
+    def shapes(self) -> list[tuple[int, int]]: ...
+
 def plan_step(
     workspace: Workspace,
     predictor: ChannelPredictor,
@@ -343,9 +366,25 @@ class Sim:
     def step(self, action: ArrayLike) -> tuple[dict[str, NDArray[np.float32]], float, bool, bool, dict[str, Any]]: ...
     def observation_bounds(self) -> dict[str, tuple[NDArray[np.float32], NDArray[np.float32]]]: ...
     def planner_action(
-        self, objective: str, gamma: float | None = None, horizon: int | None = None, beam_width: int | None = None
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int | None = None,
+        beam_width: int | None = None,
+        value: LeafValue | None = None,
     ) -> NDArray[np.float32] | int:
-        """``horizon`` None: ``GREEDY_HORIZON``; ``beam_width`` None: ``NONMYOPIC_BEAM_WIDTH``."""
+        """``horizon`` None: ``GREEDY_HORIZON``; ``beam_width`` None: ``NONMYOPIC_BEAM_WIDTH``; ``value``: a leaf
+        value added to the final paths' objectives (horizon >= 2)."""
+    def planner_leaves(
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int | None = None,
+        beam_width: int | None = None,
+        value: LeafValue | None = None,
+    ) -> dict[str, Any]:
+        """The final paths (beam order): ``action``, ``actions``, ``features`` (B, len(LEAF_FEATURES)), ``values``,
+        ``scores``, ``chosen``; ``horizon``/``beam_width`` None: ``NONMYOPIC_HORIZON``/``_BEAM_WIDTH``."""
     def render_state(self) -> dict[str, Any]: ...
     def target(self) -> NDArray[np.float64]: ...
     def trajectory(self) -> NDArray[np.float64]: ...
@@ -379,6 +418,7 @@ class BatchSim:
         gamma: float | None = None,
         horizon: int | None = None,
         beam_width: int | None = None,
+        value: LeafValue | None = None,
     ) -> NDArray[np.float32] | int: ...
     def planner_actions(
         self,
@@ -387,7 +427,18 @@ class BatchSim:
         horizon: int | None = None,
         beam_width: int | None = None,
         indices: ArrayLike | None = None,
+        value: LeafValue | None = None,
     ) -> NDArray[np.float32] | NDArray[np.int64]: ...
+    def planner_leaves(
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int | None = None,
+        beam_width: int | None = None,
+        indices: ArrayLike | None = None,
+        value: LeafValue | None = None,
+    ) -> dict[str, Any]:
+        """Each sub-env's ``actions`` and its chosen final path's ``features`` (m, len(LEAF_FEATURES))."""
     def render_state(self, index: int) -> dict[str, Any]: ...
 
 @final

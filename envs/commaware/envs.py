@@ -135,6 +135,7 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
         gamma: float | None = None,
         horizon: int = _core.GREEDY_HORIZON,
         beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
+        value: _core.LeafValue | None = None,
     ) -> Any:
         """The planner's action for the current state, from the robot's belief only (read at truth-cell centres).
 
@@ -147,11 +148,25 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
                 the H-step path maximising the summed objective (beam search over ``beam_width`` paths, the target
                 predicted with the scenario's A, J_chnl along the path exact), see ``planning::plan_horizon``.
             beam_width: paths kept per step of the receding-horizon search.
+            value: a learned leaf value (``commaware.LeafValue``, horizon > 1): the search takes the first move of
+                the final path maximising its summed objective plus V(its leaf's features), ``planning::value``.
 
         Returns:
             An element of ``action_space``: u / u_max (float32 (2,)) or the nearest discrete action (int).
         """
-        return self._sim.planner_action(objective, gamma, horizon, beam_width)
+        return self._sim.planner_action(objective, gamma, horizon, beam_width, value)
+
+    def planner_leaves(
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int = _core.NONMYOPIC_HORIZON,
+        beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
+        value: _core.LeafValue | None = None,
+    ) -> dict[str, Any]:
+        """The receding-horizon planner's final paths (``Sim.planner_leaves``): ``action``, ``actions``,
+        ``features`` (B, len(LEAF_FEATURES)), ``values``, ``scores``, ``chosen``."""
+        return self._sim.planner_leaves(objective, gamma, horizon, beam_width, value)
 
     def __reduce__(self) -> tuple[Any, ...]:
         # Pickles by its config (preset + overrides); the unpickled env is fresh (call reset).

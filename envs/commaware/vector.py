@@ -159,10 +159,23 @@ class _NativeVectorEnv(VectorEnv):
         gamma: float | None = None,
         horizon: int = _core.GREEDY_HORIZON,
         beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
+        value: _core.LeafValue | None = None,
     ) -> np.ndarray:
         """The planner's action of every sub-env (see ``planner_action`` of the single env): one Rust call on
         the batch's threads, float32 (num_envs, 2) or int64 (num_envs,) for a discrete action space."""
-        return self._batch.planner_actions(objective, gamma, horizon, beam_width)
+        return self._batch.planner_actions(objective, gamma, horizon, beam_width, None, value)
+
+    def planner_leaves(
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int = _core.NONMYOPIC_HORIZON,
+        beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
+        value: _core.LeafValue | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Every sub-env's planner action and its chosen final path's leaf features (``BatchSim.planner_leaves``):
+        ``actions``, ``features`` (num_envs, len(LEAF_FEATURES))."""
+        return self._batch.planner_leaves(objective, gamma, horizon, beam_width, None, value)
 
     def close_extras(self, **kwargs: Any) -> None:
         for r in self._renderers:

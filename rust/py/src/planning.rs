@@ -1,7 +1,10 @@
 //! Bindings of `commaware_core::planning`: `plan_step`, `objective_values`,
-//! `planner_candidates`, `GammaSchedule` (Sec. III, Eq. 12-13, 19-21).
+//! `planner_candidates`, `GammaSchedule` (Sec. III, Eq. 12-13, 19-21), `LeafValue` (the beam
+//! search's learned leaf value).
 
-use commaware_core::planning::{self, GammaSchedule, Objective, PlanContext, PlannerConfig};
+use commaware_core::planning::{
+    self, GammaSchedule, LEAF_FEATURES, LeafValue, N_LEAF_FEATURES, Objective, PlanContext, PlannerConfig,
+};
 use commaware_core::tracking::SensingModel;
 use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
 use pyo3::prelude::*;
@@ -201,8 +204,98 @@ impl PyGammaSchedule {
     }
 }
 
+/// A learned leaf value V(features) of the beam search (`planning::value`): an MLP with tanh
+/// hidden layers and a linear output, `V = out_offset + out_scale * mlp((f - feature_mean) /
+/// feature_std)`. `weights[i]` has shape (n_out, n_in) (the first n_in = len(LEAF_FEATURES),
+/// the last n_out = 1), `biases[i]` shape (n_out,). Every number must be finite.
+#[pyclass(name = "LeafValue", module = "commaware._core", frozen)]
+pub struct PyLeafValue {
+    pub inner: LeafValue,
+}
+
+/// The entries of an array-like as f64, unchecked (the core checks finiteness and names it).
+fn raw2(a: &PyArrayLike2<'_, f64, AllowTypeChange>) -> (Vec<f64>, usize, usize) {
+    let v = a.as_array();
+    (v.iter().copied().collect(), v.nrows(), v.ncols())
+}
+
+#[pymethods]
+impl PyLeafValue {
+    #[new]
+    #[pyo3(signature = (weights, biases, feature_mean, feature_std, out_scale = 1.0, out_offset = 0.0))]
+    fn new(
+        weights: Vec<PyArrayLike2<'_, f64, AllowTypeChange>>,
+        biases: Vec<PyArrayLike1<'_, f64, AllowTypeChange>>,
+        feature_mean: PyArrayLike1<'_, f64, AllowTypeChange>,
+        feature_std: PyArrayLike1<'_, f64, AllowTypeChange>,
+        out_scale: f64,
+        out_offset: f64,
+    ) -> PyResult<Self> {
+        if weights.len() != biases.len() {
+            return Err(invalid(
+                "biases",
+                format!("must have one entry per layer ({}), got {}", weights.len(), biases.len()),
+            ));
+        }
+        let layers = weights
+            .iter()
+            .zip(&biases)
+            .map(|(w, b)| {
+                let (w, rows, cols) = raw2(w);
+                (w, rows, cols, b.as_array().to_vec())
+            })
+            .collect();
+        let inner = core(LeafValue::new(
+            layers,
+            feature_mean.as_array().to_vec(),
+            feature_std.as_array().to_vec(),
+            out_scale,
+            out_offset,
+        ))?;
+        Ok(Self { inner })
+    }
+
+    /// The constant value `c` (changes no decision).
+    #[staticmethod]
+    fn constant(c: f64) -> PyResult<Self> {
+        Ok(Self { inner: core(LeafValue::constant(c))? })
+    }
+
+    /// V of each row of `features`, shape (n, len(LEAF_FEATURES)) -> (n,).
+    fn __call__<'py>(
+        &self,
+        py: Python<'py>,
+        features: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (f, rows, cols) = raw2(&features);
+        if cols != N_LEAF_FEATURES {
+            return Err(invalid("features", format!("must have shape (n, {N_LEAF_FEATURES}), got ({rows}, {cols})")));
+        }
+        if let Some(i) = f.iter().position(|x| !x.is_finite()) {
+            return Err(invalid("features", format!("must be finite, entry {i} is {}", f[i])));
+        }
+        let out = f
+            .chunks_exact(N_LEAF_FEATURES)
+            .map(|r| self.inner.eval(r.try_into().expect("rows of N_LEAF_FEATURES")))
+            .collect();
+        Ok(convert::to_py1(py, out))
+    }
+
+    /// The layers' (n_out, n_in).
+    #[getter]
+    fn shapes(&self) -> Vec<(usize, usize)> {
+        self.inner.shapes()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("LeafValue(shapes={:?})", self.inner.shapes())
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyGammaSchedule>()?;
+    m.add_class::<PyLeafValue>()?;
+    m.add("LEAF_FEATURES", LEAF_FEATURES.to_vec())?;
     m.add_function(wrap_pyfunction!(plan_step, m)?)?;
     m.add_function(wrap_pyfunction!(objective_values, m)?)?;
     m.add_function(wrap_pyfunction!(planner_candidates, m)?)?;

@@ -1,6 +1,6 @@
 //! Bindings of `commaware_core::sim`: `Scenario`, `Sim`, `BatchSim` (conversion only).
 
-use commaware_core::planning::HorizonConfig;
+use commaware_core::planning::{HorizonConfig, N_LEAF_FEATURES};
 use commaware_core::sim::{
     Action, ActionType, BASE_PRESET, BatchSim, Info, LawnmowerPolicy, N_MAPS, Observation, PRESETS, Scenario, Sim,
     TARGET_LEN, Task, Value,
@@ -13,6 +13,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use crate::convert;
 use crate::error::{Named, core, exclusive, invalid, shared};
+use crate::planning::PyLeafValue;
 
 /// Converts one keyword value to a [`Value`]; `key` names it in errors.
 pub(crate) fn to_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
@@ -301,7 +302,14 @@ pub(crate) fn horizon_config(horizon: Option<i64>, beam_width: Option<i64>) -> P
     )
 }
 
-/// `planner_action` of one sim (GIL released).
+/// The settings of `planner_leaves`; `None` takes `HorizonConfig::DEFAULT`'s.
+pub(crate) fn nonmyopic_config(horizon: Option<i64>, beam_width: Option<i64>) -> PyResult<HorizonConfig> {
+    let d = HorizonConfig::DEFAULT;
+    horizon_config(Some(horizon.unwrap_or(d.horizon as i64)), Some(beam_width.unwrap_or(d.beam_width as i64)))
+}
+
+/// `planner_action` of one sim (GIL released); with a leaf `value`, the search that adds it.
+#[allow(clippy::too_many_arguments)]
 fn plan_action<'py>(
     py: Python<'py>,
     sim: &Sim,
@@ -309,10 +317,39 @@ fn plan_action<'py>(
     gamma: Option<f64>,
     horizon: Option<i64>,
     beam_width: Option<i64>,
+    value: Option<&PyLeafValue>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let hz = horizon_config(horizon, beam_width)?;
-    let a = core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?;
+    let a = match value {
+        None => core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?,
+        Some(v) => core(py.detach(|| sim.planner_leaves(objective, gamma, &hz, Some(&v.inner))))?.0,
+    };
     action_to_py(py, a)
+}
+
+/// `planner_leaves` of one sim (GIL released): a dict of the action, the final paths' first
+/// actions, features, summed objectives and scores (beam order), and the chosen index.
+fn leaves_dict<'py>(
+    py: Python<'py>,
+    sim: &Sim,
+    objective: &str,
+    gamma: Option<f64>,
+    hz: &HorizonConfig,
+    value: Option<&PyLeafValue>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (action, leaves, chosen) =
+        core(py.detach(|| sim.planner_leaves(objective, gamma, hz, value.map(|v| &v.inner))))?;
+    let n = leaves.len();
+    let d = PyDict::new(py);
+    d.set_item("action", action_to_py(py, action)?)?;
+    let actions: Vec<Action> = leaves.iter().map(|(_, a)| *a).collect();
+    d.set_item("actions", actions_to_py(py, &actions, matches!(action, Action::Discrete(_)))?)?;
+    let features = leaves.iter().flat_map(|(l, _)| l.features).collect();
+    d.set_item("features", convert::to_py2(py, features, n, N_LEAF_FEATURES))?;
+    d.set_item("values", convert::to_py1(py, leaves.iter().map(|(l, _)| l.value).collect()))?;
+    d.set_item("scores", convert::to_py1(py, leaves.iter().map(|(l, _)| l.score).collect()))?;
+    d.set_item("chosen", chosen)?;
+    Ok(d)
 }
 
 /// Sub-env indices: a 1-d array-like of non-negative integers.
@@ -461,15 +498,35 @@ impl PySim {
 
     /// The planner's action (from the robot's belief only), in the action space: greedy, or
     /// receding-horizon with `horizon > 1`; `None` takes `GREEDY_HORIZON` / `NONMYOPIC_BEAM_WIDTH`.
-    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None))]
+    /// `value`: a `LeafValue` added to the final paths' objectives (horizon >= 2).
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, value = None))]
     fn planner_action<'py>(
         slf: &Bound<'py, Self>,
         objective: &str,
         gamma: Option<f64>,
         horizon: Option<i64>,
         beam_width: Option<i64>,
+        value: Option<PyRef<'py, PyLeafValue>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        plan_action(slf.py(), &shared(slf)?.inner, objective, gamma, horizon, beam_width)
+        plan_action(slf.py(), &shared(slf)?.inner, objective, gamma, horizon, beam_width, value.as_deref())
+    }
+
+    /// The receding-horizon planner's final paths (horizon >= 2, default `NONMYOPIC_HORIZON` /
+    /// `NONMYOPIC_BEAM_WIDTH`), in beam order: a dict with `action` (the planner's, with
+    /// `value` that of the best objective + V), `actions` (each path's first control),
+    /// `features` (B, len(LEAF_FEATURES)), `values` (summed objectives), `scores` (objective +
+    /// V, or the objective) and `chosen` (the index of `action`'s path).
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, value = None))]
+    fn planner_leaves<'py>(
+        slf: &Bound<'py, Self>,
+        objective: &str,
+        gamma: Option<f64>,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
+        value: Option<PyRef<'py, PyLeafValue>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let hz = nonmyopic_config(horizon, beam_width)?;
+        leaves_dict(slf.py(), &shared(slf)?.inner, objective, gamma, &hz, value.as_deref())
     }
 
     /// Everything the renderer draws, as a dict of arrays (the truth included).
@@ -591,7 +648,8 @@ impl PyBatchSim {
     }
 
     /// The planner's action of sub-env `index` (as `Sim.planner_action`).
-    #[pyo3(signature = (index, objective, gamma = None, horizon = None, beam_width = None))]
+    #[pyo3(signature = (index, objective, gamma = None, horizon = None, beam_width = None, value = None))]
+    #[allow(clippy::too_many_arguments)]
     fn planner_action<'py>(
         slf: &Bound<'py, Self>,
         index: usize,
@@ -599,14 +657,18 @@ impl PyBatchSim {
         gamma: Option<f64>,
         horizon: Option<i64>,
         beam_width: Option<i64>,
+        value: Option<PyRef<'py, PyLeafValue>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        plan_action(slf.py(), core(shared(slf)?.inner.sim(index))?, objective, gamma, horizon, beam_width)
+        let this = shared(slf)?;
+        plan_action(slf.py(), core(this.inner.sim(index))?, objective, gamma, horizon, beam_width, value.as_deref())
     }
 
     /// The planner's action of every sub-env (or of `indices`, in that order), on the batch's
     /// threads with the GIL released: float32 (m, 2), or int64 (m,) for a discrete action space.
     /// Row j equals `planner_action(indices[j], ...)`.
-    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, indices = None))]
+    /// `value`: a `LeafValue` added to the final paths' objectives (as `Sim.planner_action`).
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, indices = None, value = None))]
+    #[allow(clippy::too_many_arguments)]
     fn planner_actions<'py>(
         slf: &Bound<'py, Self>,
         objective: &str,
@@ -614,6 +676,7 @@ impl PyBatchSim {
         horizon: Option<i64>,
         beam_width: Option<i64>,
         indices: Option<&Bound<'py, PyAny>>,
+        value: Option<PyRef<'py, PyLeafValue>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let py = slf.py();
         let hz = horizon_config(horizon, beam_width)?;
@@ -621,8 +684,45 @@ impl PyBatchSim {
         let mut this = exclusive(slf)?;
         let discrete = this.scenario.action_type == ActionType::Discrete;
         let batch = &mut this.inner;
-        let out = core(py.detach(|| batch.planner_actions(objective, gamma, &hz, idx.as_deref())))?;
+        let out = match value.as_deref() {
+            None => core(py.detach(|| batch.planner_actions(objective, gamma, &hz, idx.as_deref())))?,
+            Some(v) => {
+                let out =
+                    core(py.detach(|| batch.planner_leaves(objective, gamma, &hz, Some(&v.inner), idx.as_deref())))?;
+                out.into_iter().map(|(a, _)| a).collect()
+            }
+        };
         actions_to_py(py, &out, discrete)
+    }
+
+    /// The planner's action of every sub-env (or of `indices`) and the features of its chosen
+    /// final path (as `Sim.planner_leaves`' `action` and `features[chosen]`), on the batch's
+    /// threads: a dict with `actions` and `features` (m, len(LEAF_FEATURES)).
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, indices = None, value = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn planner_leaves<'py>(
+        slf: &Bound<'py, Self>,
+        objective: &str,
+        gamma: Option<f64>,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
+        indices: Option<&Bound<'py, PyAny>>,
+        value: Option<PyRef<'py, PyLeafValue>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let hz = nonmyopic_config(horizon, beam_width)?;
+        let idx = indices.map(|i| self::indices("indices", i)).transpose()?;
+        let mut this = exclusive(slf)?;
+        let discrete = this.scenario.action_type == ActionType::Discrete;
+        let batch = &mut this.inner;
+        let v = value.as_deref().map(|v| &v.inner);
+        let out = core(py.detach(|| batch.planner_leaves(objective, gamma, &hz, v, idx.as_deref())))?;
+        let m = out.len();
+        let d = PyDict::new(py);
+        let actions: Vec<Action> = out.iter().map(|(a, _)| *a).collect();
+        d.set_item("actions", actions_to_py(py, &actions, discrete)?)?;
+        d.set_item("features", convert::to_py2(py, out.iter().flat_map(|(_, f)| *f).collect(), m, N_LEAF_FEATURES))?;
+        Ok(d)
     }
 
     /// The render state of sub-env `index`.

@@ -13,7 +13,8 @@
 //! tie-breaking; `H = 1` is the greedy planner ([`plan`]).
 
 use super::greedy::{Plan, PlannerConfig, candidate_controls, heading, plan, polar, step};
-use super::objectives::{Evaluator, Objective, PlanContext};
+use super::objectives::{Evaluator, Objective, PlanContext, max_info_trace};
+use super::value::{Leaf, LeafContext, expected_info_step, leaf_features};
 use crate::error::{CoreError, Result, check_all_finite};
 use crate::geometry::{Point, Workspace};
 use crate::prediction::{ChannelPredictor, PathFactor, PointBelief};
@@ -76,6 +77,10 @@ struct PathNode {
     value: f64,
     /// J_chnl only: the factor of the path's belief points (indices into [`BeliefTable`]).
     factor: PathFactor,
+    /// Its belief point's index in the [`BeliefTable`] (`usize::MAX` at the root).
+    cell: usize,
+    /// With a [`LeafContext`] only: the expected information J_h along the path [m^-2].
+    info: [[f64; 2]; 2],
 }
 
 /// A one-step extension of a beam path, in expansion order.
@@ -204,6 +209,54 @@ pub fn plan_horizon(
     if hz.horizon == 1 {
         return plan(ctx, objective, &cfg);
     }
+    Ok(search(ctx, objective, &cfg, &hz, None)?.0)
+}
+
+/// [`plan_horizon`] that also returns its final paths ([`Leaf`], in beam order) with their
+/// leaf features ([`super::value`]) and the index of the chosen one, and, with `leaf.value`,
+/// ranks them by objective + V(leaf):
+/// the plan's control is the first control of the best `score` (ties: the better beam rank),
+/// `Plan::value` that path's summed objective. The beam itself (every step's selection) is
+/// that of [`plan_horizon`]; with `leaf.value = None` the plan is [`plan_horizon`]'s bit for
+/// bit. Needs `horizon >= 2` and an objective with a target (`tgt`, `tot`, `unaware`).
+pub fn plan_horizon_leaves(
+    ctx: &PlanContext<'_>,
+    objective: Objective,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+    leaf: &LeafContext<'_>,
+) -> Result<(Plan, Vec<Leaf>, usize)> {
+    let cfg = cfg.validated()?;
+    let hz = hz.validated()?;
+    if hz.horizon < 2 {
+        return Err(CoreError::invalid("value", format!("a leaf value needs horizon >= 2, got {}", hz.horizon)));
+    }
+    if !objective.needs_target() {
+        return Err(CoreError::invalid(
+            "value",
+            format!("a leaf value needs an objective with a target (tgt, tot, unaware), got {:?}", objective.name()),
+        ));
+    }
+    for (name, m) in
+        [("target_cov", leaf.target_cov), ("target_info", leaf.target_info), ("process_cov", leaf.process_cov)]
+    {
+        check_all_finite(name, &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
+    }
+    let (plan, leaves) = search(ctx, objective, &cfg, &hz, Some(leaf))?;
+    let (leaves, chosen) = leaves.expect("a leaf context gives leaves");
+    Ok((plan, leaves, chosen))
+}
+
+/// The beam search of [`plan_horizon`] (validated `cfg`, `hz`, horizon >= 2), with the final
+/// paths' leaves when `leaf` is given.
+fn search(
+    ctx: &PlanContext<'_>,
+    objective: Objective,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+    leaf: Option<&LeafContext<'_>>,
+) -> Result<(Plan, Option<(Vec<Leaf>, usize)>)> {
+    let (cfg, hz) = (*cfg, *hz);
     if objective == Objective::ChnlOptimal {
         return Err(CoreError::invalid(
             "objective",
@@ -225,11 +278,20 @@ pub fn plan_horizon(
     let mut later_controls = vec![[0.0, 0.0]];
     later_controls.extend((0..cfg.n_headings).map(|j| polar(cfg.u_max_m, heading(j, cfg.n_headings))));
     let needs_belief = objective != Objective::Unaware;
+    let fetch = needs_belief || leaf.is_some();
     let wants_chnl = matches!(objective, Objective::Chnl | Objective::Tot { .. });
 
     let predictor = ctx.predictor;
     let mut table = BeliefTable::new(ctx);
-    let mut beam = vec![PathNode { pos: ctx.robot, first: usize::MAX, value: 0.0, factor: PathFactor::default() }];
+    let root_info = leaf.map_or([[0.0; 2]; 2], |l| l.target_info);
+    let mut beam = vec![PathNode {
+        pos: ctx.robot,
+        first: usize::MAX,
+        value: 0.0,
+        factor: PathFactor::default(),
+        cell: usize::MAX,
+        info: root_info,
+    }];
     let mut children: Vec<Child> = Vec::new();
     let mut solved: Vec<f64> = Vec::new();
     // Per table index: the best child ending there in this step (usize::MAX: none yet).
@@ -254,7 +316,7 @@ pub fn plan_horizon(
                 ctx.robot
             )));
         }
-        if needs_belief {
+        if fetch {
             table.fetch(&ev, predictor)?;
         }
         solved.clear();
@@ -323,13 +385,56 @@ pub fn plan_horizon(
                     predictor.extend_path_factor(&mut factor, child.cell, &table.beliefs[child.cell], c, child.sum_sq);
                 }
                 let first = if h == 0 { child.control } else { parent.first };
-                PathNode { pos: child.pos, first, value: child.value, factor }
+                let info = match leaf {
+                    Some(_) => expected_info_step(
+                        &a,
+                        &leaf.map_or([[0.0; 2]; 2], |l| l.process_cov),
+                        &parent.info,
+                        table.p_connected[child.cell],
+                        &ctx.sensing.noise_info(child.pos, *target),
+                    ),
+                    None => parent.info,
+                };
+                PathNode { pos: child.pos, first, value: child.value, factor, cell: child.cell, info }
             })
             .collect();
     }
-    let best = &beam[0];
-    let u = first_controls[best.first];
-    Ok(Plan { u, next: step(ctx.robot, u), value: best.value, candidate: best.first, evaluations })
+    let Some(leaf) = leaf else {
+        let best = &beam[0];
+        let u = first_controls[best.first];
+        return Ok((Plan { u, next: step(ctx.robot, u), value: best.value, candidate: best.first, evaluations }, None));
+    };
+    let tr_max = max_info_trace(ctx.sensing);
+    let x = targets[hz.horizon - 1];
+    let mut leaves = Vec::with_capacity(beam.len());
+    for node in &beam {
+        let b = &table.beliefs[node.cell];
+        let sensing = ctx.sensing.info_trace(node.pos, x) / tr_max;
+        let features = leaf_features(
+            leaf,
+            hz.horizon,
+            node.pos,
+            x,
+            table.p_connected[node.cell],
+            b.mean_db,
+            b.var_db2,
+            sensing,
+            &node.info,
+        );
+        let score = match leaf.value {
+            Some(v) => node.value + v.eval(&features),
+            None => node.value,
+        };
+        if !score.is_finite() {
+            return Err(CoreError::InvalidState(format!("the leaf value is not finite at {:?}: {score}", node.pos)));
+        }
+        leaves.push(Leaf { first: node.first, u: first_controls[node.first], value: node.value, features, score });
+    }
+    // The best score; ties: the better beam rank (the first).
+    let best = (1..leaves.len()).fold(0, |b, i| if leaves[i].score > leaves[b].score { i } else { b });
+    let l = &leaves[best];
+    let plan = Plan { u: l.u, next: step(ctx.robot, l.u), value: l.value, candidate: l.first, evaluations };
+    Ok((plan, Some((leaves, best))))
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 //! | [`objectives`] | Eq. 12, 19, 21, Sec. III-A | J_chnl, J_tgt, J_tot, gamma(t), the unaware and optimal channel-learning objectives, [`PlanContext`] |
 //! | [`greedy`] | Eq. 13, 20, 21 | one step: argmax over candidate controls in U, refined ([`plan`], [`greedy`]) |
 //! | [`horizon`] | Eq. 12, 19, 21 over H steps | beam search over H-step paths ([`plan_horizon`]) |
+//! | [`value`] | Eq. 16-19 at the leaf | a learned leaf value of the beam search: leaf features, an MLP from exported weights ([`LeafValue`]) |
 //! | [`lawnmower`] | - (a coverage baseline) | a boustrophedon sweep sized to the episode ([`Lawnmower`]) |
 //!
 //! Every planner solves `u* = argmax J(u) s.t. Psi(q, u) = q + u in W_f, ||u|| <= u_max`, from
@@ -17,6 +18,7 @@ pub mod greedy;
 pub mod horizon;
 pub mod lawnmower;
 pub mod objectives;
+pub mod value;
 
 #[cfg(test)]
 mod fixtures;
@@ -25,8 +27,9 @@ pub use greedy::{
     MAX_CANDIDATES, Plan, PlannerConfig, REFINE_ROUNDS, candidate_controls, greedy, greedy_batch, greedy_constrained,
     plan, step,
 };
-pub use horizon::{HorizonConfig, plan_horizon};
+pub use horizon::{HorizonConfig, plan_horizon, plan_horizon_leaves};
 pub use lawnmower::{Lawnmower, LawnmowerConfig, Sweep};
 pub use objectives::{
     DEFAULT_THRESHOLD_DB, GammaSchedule, Objective, ObjectiveValue, PlanContext, max_info_trace, objective_values,
 };
+pub use value::{LEAF_FEATURES, Leaf, LeafContext, LeafValue, N_LEAF_FEATURES};

@@ -20,7 +20,7 @@ use rayon::{ThreadPool, ThreadPoolBuilder};
 
 use super::{Action, Info, Observation, Scenario, Sim, Step};
 use crate::error::{CoreError, Result};
-use crate::planning::HorizonConfig;
+use crate::planning::{HorizonConfig, LeafValue, N_LEAF_FEATURES};
 
 /// Largest batch.
 pub const MAX_ENVS: usize = 1 << 16;
@@ -226,6 +226,37 @@ impl BatchSim {
             wanted[i] = true;
         }
         let per_env = self.map_sims(|i, s| wanted[i].then(|| s.planner_action_horizon(objective, gamma, hz)))?;
+        let per_env = per_env.into_iter().map(Option::transpose).collect::<Result<Vec<_>>>()?;
+        Ok(match indices {
+            None => per_env.into_iter().map(|a| a.expect("every sub-env planned")).collect(),
+            Some(idx) => idx.iter().map(|&i| per_env[i].expect("planned above")).collect(),
+        })
+    }
+
+    /// [`Sim::planner_leaves`] of sub-env `indices[j]` for every j (every sub-env with `None`),
+    /// in parallel as [`Self::planner_actions`]: per sub-env the action and the chosen leaf's
+    /// features ([`crate::planning::LEAF_FEATURES`]).
+    pub fn planner_leaves(
+        &mut self,
+        objective: &str,
+        gamma: Option<f64>,
+        hz: &HorizonConfig,
+        value: Option<&LeafValue>,
+        indices: Option<&[usize]>,
+    ) -> Result<Vec<(Action, [f64; N_LEAF_FEATURES])>> {
+        let n = self.sims.len();
+        let mut wanted = vec![indices.is_none(); n];
+        for (j, &i) in indices.unwrap_or_default().iter().enumerate() {
+            if i >= n {
+                return Err(CoreError::invalid(format!("indices[{j}]"), format!("must be < {n}, got {i}")));
+            }
+            wanted[i] = true;
+        }
+        let per_env = self.map_sims(|i, s| {
+            wanted[i].then(|| {
+                s.planner_leaves(objective, gamma, hz, value).map(|(a, leaves, chosen)| (a, leaves[chosen].0.features))
+            })
+        })?;
         let per_env = per_env.into_iter().map(Option::transpose).collect::<Result<Vec<_>>>()?;
         Ok(match indices {
             None => per_env.into_iter().map(|a| a.expect("every sub-env planned")).collect(),

@@ -52,7 +52,9 @@ use std::sync::Arc;
 use crate::channel::{ChannelMap, ChannelSimulator, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, Workspace, dist};
-use crate::planning::{self, GammaSchedule, HorizonConfig, Objective, PlanContext, PlannerConfig};
+use crate::planning::{
+    self, GammaSchedule, HorizonConfig, Leaf, LeafContext, LeafValue, Objective, PlanContext, PlannerConfig,
+};
 use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above, probability_above_f32_into};
 use crate::rng::{Stream, stream};
 use crate::simd::multiversion;
@@ -760,6 +762,48 @@ impl Sim {
         };
         let u = planning::plan_horizon(&ctx, objective, &self.planner, hz)?.u;
         Ok(action_for_control(s, u))
+    }
+
+    /// [`Sim::planner_action_horizon`] with the final paths' leaves
+    /// ([`planning::plan_horizon_leaves`]): the action (of the best objective + `value`, or of
+    /// the best objective without a value, bit for bit [`Sim::planner_action_horizon`]'s), the
+    /// leaves in beam order with their first controls as actions, and the chosen leaf's index.
+    pub fn planner_leaves(
+        &self,
+        objective: &str,
+        gamma: Option<f64>,
+        hz: &HorizonConfig,
+        value: Option<&LeafValue>,
+    ) -> Result<(Action, Vec<(Leaf, Action)>, usize)> {
+        let ep = self.episode()?;
+        let s = &self.scenario;
+        let gamma = match (objective, gamma) {
+            ("tot", None) => Some(self.gamma.gamma(ep.t)),
+            (_, g) => g,
+        };
+        let objective = Objective::from_name(objective, gamma)?;
+        let (a, process_cov, _) = self.scenario.target_matrices();
+        let ctx = PlanContext {
+            workspace: &self.truth_ws,
+            predictor: &ep.predictor,
+            robot: ep.robot,
+            target_pred: Some(ep.kf.predict().0),
+            sensing: &self.sensing,
+            threshold_db: s.threshold_db,
+            cells: Some(&self.truth_ws),
+            target_a: Some(a),
+        };
+        let leaf = LeafContext {
+            value,
+            target_cov: ep.kf.p(),
+            target_info: ep.kf.information(),
+            process_cov,
+            t: ep.t,
+            max_steps: s.max_episode_steps,
+        };
+        let (plan, leaves, chosen) = planning::plan_horizon_leaves(&ctx, objective, &self.planner, hz, &leaf)?;
+        let leaves = leaves.into_iter().map(|l| (l, action_for_control(s, l.u))).collect();
+        Ok((action_for_control(s, plan.u), leaves, chosen))
     }
 
     /// The state for rendering.
