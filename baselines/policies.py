@@ -15,7 +15,8 @@ and works on a single env (one observation, one action) and on the native vector
 | ``random`` | uniform over the action space, seeded from the episode seed |
 | ``lawnmower`` | a boustrophedon sweep of the workspace whose path length matches the episode's (deterministic) |
 | ``nonmyopic`` | receding-horizon beam search; ``horizon``, ``beam_width`` (default: ``NONMYOPIC_DEFAULTS``), |
-|  | ``objective``, ``gamma`` |
+|  | ``objective``, ``gamma``; ``value=PATH``: a learned leaf value (:mod:`baselines.leaf_value`) added to the |
+|  | final paths' objectives (``nonmyopic:value=train/agents/X,horizon=12,beam_width=16``) |
 | ``sb3:[algo:]path.zip`` | an SB3 checkpoint (algo: ``agent.json``'s, else ``ppo``), ``vecnormalize.pkl`` if present |
 |  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`); |
 |  | ``sb3:RUN_DIR``, a ``train.ppo`` run folder: its ``model.zip``, else its last ``checkpoint/model.zip`` |
@@ -54,6 +55,7 @@ import commaware
 import numpy as np
 
 from baselines.backends import MissingExtraError
+from baselines.leaf_value import load_value
 from baselines.residual import AGENT_FILE, PLANNER_KEY, Residual, read_agent_algo, read_agent_file
 
 __all__ = [
@@ -111,7 +113,7 @@ _OPTIONS: dict[str, tuple[str, ...]] = {
     "greedy_tot": ("gamma",),
     "random": (),
     "lawnmower": (),
-    "nonmyopic": ("objective", "gamma", "horizon", "beam_width"),
+    "nonmyopic": ("objective", "gamma", "horizon", "beam_width", "value"),
     "sb3": ("algo", "path"),
     "agent": ("variant",),
 }
@@ -228,6 +230,11 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
         objective = options.get("objective")
         if objective is not None and objective not in OBJECTIVES:
             raise ValueError(f"invalid objective {objective!r} of policy 'nonmyopic'; valid: {', '.join(OBJECTIVES)}")
+        if options.get("value") is not None:
+            if options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]) < 2:
+                raise ValueError("invalid value of policy 'nonmyopic': a leaf value needs horizon >= 2")
+            options["value"] = str(options["value"])
+            load_value(options["value"])
     if name == "agent":
         check_variant(options.get("variant"))
     if "gamma" in options and options["gamma"] is not None:
@@ -708,12 +715,14 @@ def make_policy(spec: str | Mapping[str, Any] | PolicySpec, env: Any) -> Policy:
         native, _ = _bind(env)
         task = native.scenario.to_dict()["task"]
         objective = options.get("objective") or _TASK_OBJECTIVE[task]
+        value = options.get("value")
         policy = PlannerPolicy(
             env,
             objective,
             options.get("gamma"),
             horizon=options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
             beam_width=options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
+            **({} if value is None else {"value": load_value(value)}),
         )
     elif parsed.name == "random":
         policy = RandomPolicy(env)
