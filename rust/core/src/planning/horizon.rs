@@ -449,6 +449,11 @@ mod tests {
     use crate::tracking::{Mat2, SensingModel};
     use approx::assert_relative_eq;
 
+    fn inv(m: Mat2) -> Mat2 {
+        let d = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        [[m[1][1] / d, -m[0][1] / d], [-m[1][0] / d, m[0][0] / d]]
+    }
+
     /// Every path of `h` steps over the horizon planner's moves (first: `cfg`'s candidates,
     /// then stay + the outer ring), as (first control index, positions).
     fn all_paths(robot: Point, cfg: &PlannerConfig, h: usize) -> Vec<(usize, Vec<Point>)> {
@@ -595,5 +600,136 @@ mod tests {
             }
         }
         assert!(compared > 250, "{compared}");
+    }
+
+    #[test]
+    fn the_leaves_without_a_value_are_the_search_and_a_constant_changes_nothing() {
+        use crate::planning::value::{LeafContext, LeafValue, N_LEAF_FEATURES};
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(false, 60);
+        let constant = LeafValue::constant(123.25).unwrap();
+        // V = 10 * robot_x: the chosen leaf is the final path ending furthest east.
+        let mut w = vec![0.0; N_LEAF_FEATURES];
+        w[4] = 10.0;
+        let east = LeafValue::new(
+            vec![(w, 1, N_LEAF_FEATURES, vec![0.0])],
+            vec![0.0; N_LEAF_FEATURES],
+            vec![1.0; N_LEAF_FEATURES],
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        let mut compared = 0;
+        for robot in [[24.0, 22.0], [9.5, 12.0], [31.5, 31.0]] {
+            let mut c = ctx(&ws, &p, &s, robot, Some([27.0, 25.0]));
+            c.cells = Some(&ws);
+            c.target_a = Some([[0.9, -0.2], [0.25, 0.95]]);
+            for obj in [Objective::Tgt, Objective::Tot { gamma: 0.4 }, Objective::Unaware] {
+                for (h, b) in [(2, 4), (6, 16), (12, 16)] {
+                    let hz = HorizonConfig { horizon: h, beam_width: b };
+                    let mut leaf = LeafContext {
+                        value: None,
+                        target_cov: [[1.5, 0.2], [0.2, 0.9]],
+                        target_info: [[0.7, -0.15], [-0.15, 1.2]],
+                        process_cov: [[0.1, 0.0], [0.0, 0.1]],
+                        t: 20,
+                        max_steps: 200,
+                    };
+                    let plain = plan_horizon(&c, obj, &PlannerConfig::DEFAULT, &hz).unwrap();
+                    let (none, leaves, chosen) =
+                        plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+                    assert_eq!(
+                        (none.u, none.candidate, none.evaluations),
+                        (plain.u, plain.candidate, plain.evaluations)
+                    );
+                    assert_eq!(none.value.to_bits(), plain.value.to_bits());
+                    assert_eq!(chosen, 0);
+                    assert!(leaves.windows(2).all(|w| w[0].value >= w[1].value), "beam order");
+                    assert!(leaves.iter().all(|l| l.score == l.value));
+                    leaf.value = Some(&constant);
+                    let (same, _, chosen) = plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+                    assert_eq!((same, chosen), (none, 0));
+                    leaf.value = Some(&east);
+                    let (moved, leaves, chosen) =
+                        plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+                    let far = leaves.iter().map(|l| l.features[4]).fold(f64::NEG_INFINITY, f64::max);
+                    assert_eq!(leaves[chosen].features[4], far);
+                    assert_eq!(moved.u, leaves[chosen].u);
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 27);
+        // The features of H = 2 leaves from independent code: the filter's own expected
+        // information (Eq. 16-18) twice, the predictor's P(connected) at the cell centres.
+        use crate::tracking::PacketDropKalman;
+        let (robot, x1) = ([24.0, 22.0], [27.0, 25.0]);
+        let a: Mat2 = [[0.9, -0.2], [0.25, 0.95]];
+        let theta: Mat2 = [[0.1, 0.02], [0.02, 0.15]];
+        let pcov: Mat2 = [[1.5, 0.2], [0.2, 0.9]];
+        let kf = PacketDropKalman::new(a, theta, [26.0, 24.0], pcov).unwrap();
+        let mut c = ctx(&ws, &p, &s, robot, Some(x1));
+        c.cells = Some(&ws);
+        c.target_a = Some(a);
+        let leaf = LeafContext {
+            value: None,
+            target_cov: kf.p(),
+            target_info: kf.information(),
+            process_cov: theta,
+            t: 190,
+            max_steps: 200,
+        };
+        let hz = HorizonConfig { horizon: 2, beam_width: 8 };
+        let (_, leaves, _) = plan_horizon_leaves(&c, Objective::Tgt, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+        assert_eq!(leaves.len(), 8);
+        let centre = |q: Point| ws.cell_center(ws.cell_of(q).unwrap());
+        let x2 = [a[0][0] * x1[0] + a[0][1] * x1[1], a[1][0] * x1[0] + a[1][1] * x1[1]];
+        for l in &leaves {
+            let f = l.features;
+            let (q1, q2) = (step(robot, l.u), [f[4], f[5]]);
+            let p1 = p.connection_probability(centre(q1), -55.0).unwrap();
+            let p2 = p.connection_probability(centre(q2), -55.0).unwrap();
+            let mut k1 = kf.clone();
+            let j1 = kf.expected_information(s.noise_cov(q1, x1), p1).unwrap();
+            k1 = PacketDropKalman::from_state(a, theta, k1.x(), inv(j1), j1).unwrap();
+            let j2 = k1.expected_information(s.noise_cov(q2, x2), p2).unwrap();
+            let tr = inv(j2)[0][0] + inv(j2)[1][1];
+            let (mean, var) = p.predict(centre(q2)).unwrap();
+            let want = [
+                8.0 / 200.0,
+                p2,
+                mean,
+                var.sqrt(),
+                q2[0],
+                q2[1],
+                x2[0] - q2[0],
+                x2[1] - q2[1],
+                (x2[0] - q2[0]).hypot(x2[1] - q2[1]),
+                s.info_trace(q2, x2) / max_info_trace(&s),
+                tr,
+                1.5,
+                0.9,
+                0.2,
+            ];
+            for (i, (g, w)) in f.iter().zip(&want).enumerate() {
+                assert_relative_eq!(*g, *w, max_relative = 1e-9, epsilon = 1e-12);
+                assert!(g.is_finite(), "feature {i}");
+            }
+        }
+        let c = ctx(&ws, &p, &s, [24.0, 22.0], Some([27.0, 25.0]));
+        let leaf = LeafContext {
+            value: None,
+            target_cov: [[1.0, 0.0], [0.0, 1.0]],
+            target_info: [[1.0, 0.0], [0.0, 1.0]],
+            process_cov: [[0.1, 0.0], [0.0, 0.1]],
+            t: 0,
+            max_steps: 10,
+        };
+        for (obj, h) in [(Objective::Tgt, 1), (Objective::Chnl, 4)] {
+            let hz = HorizonConfig { horizon: h, beam_width: 4 };
+            let e = plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap_err();
+            assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "value"), "{e}");
+        }
     }
 }
