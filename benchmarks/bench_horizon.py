@@ -14,13 +14,19 @@ env (the ``nonmyopic`` defaults of H and B), as one ``planner_actions`` call on 
 The second table times H = 12 with B = 16, 64 and 256 at the same states (interleaved), the ratio that the
 frontier study (``benchmarks/frontier.py``) needs. ``--beams`` prints that table alone.
 
-Usage: ``python -m benchmarks.bench_horizon [--quick] [--beams]`` (prints the section).
+``--value PATH`` prints the cost of a learned leaf value (:mod:`baselines.leaf_value`, ``random``: an untrained
+MLP of 14-32-32-1) at the same states: H 12, B 16 without it, with it evaluated in Rust (``planner_action(...,
+value=V)``), with it evaluated in Python as one torch batch over the final paths (``planner_leaves`` + torch +
+argmax: the other design), and H 12, B 64 without it.
+
+Usage: ``python -m benchmarks.bench_horizon [--quick] [--beams] [--value PATH]`` (prints the section).
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from typing import Any
 
 import commaware
 import numpy as np
@@ -84,6 +90,90 @@ def interleaved_table(episodes: int, every: int) -> list[str]:
         for (h, b), v in t.items():
             med = float(np.median(v))
             lines.append(f"| {scenario} | {h} | {b} | {med:.2f} | {np.percentile(v, 90):.2f} | {med / base:.1f}x |")
+    return lines
+
+
+def _value(
+    path: str,
+) -> tuple[commaware.LeafValue, list[np.ndarray], list[np.ndarray], np.ndarray, np.ndarray, float, float]:
+    """The value of ``path`` (``random``: an untrained 14-32-32-1 MLP) and its numbers (weights, biases, mean,
+    std, out_scale, out_offset)."""
+    import json
+
+    from baselines.leaf_value import load_value, value_path
+
+    if path == "random":
+        rng = np.random.default_rng(0)
+        dims = [len(commaware.LEAF_FEATURES), 32, 32, 1]
+        w = [rng.normal(size=(dims[i + 1], dims[i])) / np.sqrt(dims[i]) for i in range(3)]
+        b = [np.zeros(dims[i + 1]) for i in range(3)]
+        mean, std, scale, offset = np.zeros(dims[0]), np.ones(dims[0]), -0.1, 0.0
+        return commaware.LeafValue(w, b, mean, std, scale, offset), w, b, mean, std, scale, offset
+    d = json.loads(value_path(path).read_text())
+    w = [np.asarray(layer["weight"]) for layer in d["layers"]]
+    b = [np.asarray(layer["bias"]) for layer in d["layers"]]
+    mean, std = np.asarray(d["feature_mean"]), np.asarray(d["feature_std"])
+    return load_value(path), w, b, mean, std, float(d["out_scale"]), float(d["out_offset"])
+
+
+def value_table(path: str, episodes: int, every: int) -> list[str]:
+    """ms per decision with and without the leaf value of ``path`` at the same states (interleaved, the order
+    rotating; episodes of paper_tracking driven by the default planner)."""
+    import gymnasium as gym
+    import torch
+
+    torch.set_num_threads(1)
+    value, w, b, mean, std, scale, offset = _value(path)
+    layers: list[torch.nn.Module] = []
+    for i, (wi, bi) in enumerate(zip(w, b, strict=True)):
+        lin = torch.nn.Linear(wi.shape[1], wi.shape[0], dtype=torch.float64)
+        with torch.no_grad():
+            lin.weight.copy_(torch.from_numpy(wi))
+            lin.bias.copy_(torch.from_numpy(bi))
+        layers += [lin] + ([torch.nn.Tanh()] if i < len(w) - 1 else [])
+    net = torch.nn.Sequential(*layers)
+    t_mean, t_std = torch.from_numpy(mean), torch.from_numpy(std)
+    env = gym.make("commaware/TargetTracking-v0", scenario="paper_tracking")
+    sim = env.unwrapped
+    h, bw = DEFAULT
+
+    def torch_choice() -> Any:
+        d = sim.planner_leaves("tgt", None, h, bw)
+        with torch.no_grad():
+            v = offset + scale * net((torch.from_numpy(d["features"]) - t_mean) / t_std)[:, 0].numpy()
+        return d["actions"][int(np.argmax(d["values"] + v))]
+
+    calls = {
+        "H 12, B 16, no value": lambda: sim.planner_action("tgt", horizon=h, beam_width=bw),
+        "H 12, B 16 + value in Rust": lambda: sim.planner_action("tgt", horizon=h, beam_width=bw, value=value),
+        "H 12, B 16 + value in torch (one batch)": torch_choice,
+        "H 12, B 64, no value": lambda: sim.planner_action("tgt", horizon=h, beam_width=64),
+    }
+    names = list(calls)
+    times: dict[str, list[float]] = {k: [] for k in names}
+    n = 0
+    for seed in range(10000, 10000 + episodes):
+        env.reset(seed=seed)
+        for t in range(200):
+            if t % every == 0:
+                for k in names[n % len(names) :] + names[: n % len(names)]:
+                    t0 = time.perf_counter()
+                    calls[k]()
+                    times[k].append(time.perf_counter() - t0)
+                n += 1
+            env.step(sim.planner_action("tgt", horizon=h, beam_width=bw))
+    base = float(np.median(times[names[0]]))
+    lines = [
+        f"\nA learned leaf value ({path}; shapes {value.shapes}) at the same states ({episodes} paper_tracking "
+        f"episodes driven by the default planner, every {every}th step, each call in turn; ms per decision "
+        "including the Python call):\n",
+        "| search | median [ms] | mean [ms] | p90 [ms] | vs no value (median) |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for k in names:
+        v = np.array(times[k]) * 1e3
+        med = float(np.median(v))
+        lines.append(f"| {k} | {med:.2f} | {v.mean():.2f} | {np.percentile(v, 90):.2f} | {med / base / 1e3:.2f}x |")
     return lines
 
 
@@ -159,7 +249,10 @@ def run(quick: bool) -> str:
 
 
 if __name__ == "__main__":
-    if "--beams" in sys.argv:
+    if "--value" in sys.argv:
+        path = sys.argv[sys.argv.index("--value") + 1]
+        print("\n".join(value_table(path, 1 if "--quick" in sys.argv else 3, 10 if "--quick" in sys.argv else 2)))
+    elif "--beams" in sys.argv:
         print("\n".join(interleaved_table(1 if "--quick" in sys.argv else 3, 10 if "--quick" in sys.argv else 4)))
     else:
         print(run(quick="--quick" in sys.argv))

@@ -78,7 +78,9 @@ def load_exit_config(path: str | Path) -> ExitConfig:
     known = {f.name for f in fields(ExitConfig)}
     unknown = sorted(set(section) - known)
     if unknown:
-        raise ValueError(f"invalid config {path}: unknown key(s) {', '.join(unknown)} of 'exit'; valid: {sorted(known)}")
+        raise ValueError(
+            f"invalid config {path}: unknown key(s) {', '.join(unknown)} of 'exit'; valid: {sorted(known)}"
+        )
     if "scenario" not in section:
         raise ValueError(f"invalid config {path}: 'exit' needs 'scenario'")
     for key in ("hidden", "lambdas"):
@@ -166,7 +168,7 @@ def fit_value(cfg: ExitConfig, data: dict[str, np.ndarray], seed: int) -> dict[s
     x, y, ep = data["features"], data["targets"], data["episode"]
     rng = np.random.default_rng(seed)
     uniq = np.unique(ep)
-    held = set(rng.choice(uniq, size=max(1, int(round(cfg.holdout * len(uniq)))), replace=False).tolist())
+    held = set(rng.choice(uniq, size=max(1, round(cfg.holdout * len(uniq))), replace=False).tolist())
     test = np.isin(ep, list(held))
     train_x, train_y = x[~test], y[~test]
     mean, std = train_x.mean(axis=0), train_x.std(axis=0)
@@ -206,6 +208,10 @@ def fit_value(cfg: ExitConfig, data: dict[str, np.ndarray], seed: int) -> dict[s
         "n_train": int((~test).sum()),
         "n_holdout": int(test.sum()),
     }
+
+
+#: The fit's numbers kept in the history.
+FIT_KEYS = ("holdout_mse", "holdout_r2", "train_mse", "n_train", "n_holdout", "y_mean", "y_std")
 
 
 def _atomic_json(path: Path, data: Any) -> None:
@@ -250,15 +256,26 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
         if state_file.exists():
             raise FileExistsError(f"{out} holds a run (state.json): --resume it or choose another --out")
         out.mkdir(parents=True, exist_ok=True)
-        state = {"config": json.loads(json.dumps(asdict(cfg))), "done": 0, "history": [], "best": None,
-                 "baseline": None, "command": shlex.join([sys.executable, "-m", "train.exit", *sys.argv[1:]]),
-                 "commit": _commit()}
+        state = {
+            "config": json.loads(json.dumps(asdict(cfg))),
+            "done": 0,
+            "history": [],
+            "best": None,
+            "baseline": None,
+            "command": shlex.join([sys.executable, "-m", "train.exit", *sys.argv[1:]]),
+            "commit": _commit(),
+        }
         data = {}
     writer = SummaryWriter(str(out / "tb"))
     per_iter = cfg.episodes_per_iteration + cfg.validation_episodes * len(cfg.lambdas)
     total = cfg.iterations * per_iter + cfg.validation_episodes
-    bar = tqdm(total=total, initial=state["done"] * per_iter + (cfg.validation_episodes if state["baseline"] else 0),
-               unit="ep", disable=quiet, desc="exit")
+    bar = tqdm(
+        total=total,
+        initial=state["done"] * per_iter + (cfg.validation_episodes if state["baseline"] else 0),
+        unit="ep",
+        disable=quiet,
+        desc="exit",
+    )
     try:
         if state["baseline"] is None:
             base = rollout(cfg, VALIDATION.seeds(cfg.validation_episodes)[0], cfg.validation_episodes, None, bar)
@@ -279,8 +296,8 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
             row: dict[str, Any] = {
                 "iteration": it,
                 "rollout_mean_trace_p": float(new["mean_trace_p"].mean()),
-                "samples": int(len(data["targets"])),
-                **{k: fit[k] for k in ("holdout_mse", "holdout_r2", "train_mse", "n_train", "n_holdout", "y_mean", "y_std")},
+                "samples": len(data["targets"]),
+                **{k: fit[k] for k in FIT_KEYS},
                 "validation": {},
             }
             best_here = None
@@ -295,14 +312,26 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
                     "target": "sum_{s > t+H} tr P(s|s) / T [m^2]; V = -lambda * y_hat",
                     "fit": {k: row[k] for k in ("holdout_mse", "holdout_r2", "train_mse", "n_train", "n_holdout")},
                 }
-                write_value(folder, fit["weights"], fit["biases"], fit["feature_mean"], fit["feature_std"],
-                            -lam * fit["y_std"], -lam * fit["y_mean"], made_by)
-                val = rollout(cfg, VALIDATION.seeds(cfg.validation_episodes)[0], cfg.validation_episodes,
-                              load_value(folder), bar)["mean_trace_p"]
+                write_value(
+                    folder,
+                    fit["weights"],
+                    fit["biases"],
+                    fit["feature_mean"],
+                    fit["feature_std"],
+                    -lam * fit["y_std"],
+                    -lam * fit["y_mean"],
+                    made_by,
+                )
+                val = rollout(
+                    cfg, VALIDATION.seeds(cfg.validation_episodes)[0], cfg.validation_episodes, load_value(folder), bar
+                )["mean_trace_p"]
                 diff = val - baseline
-                entry = {"mean_trace_p": float(val.mean()), "baseline": float(baseline.mean()),
-                         "paired_diff": float(diff.mean()),
-                         "paired_diff_se": float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0}
+                entry = {
+                    "mean_trace_p": float(val.mean()),
+                    "baseline": float(baseline.mean()),
+                    "paired_diff": float(diff.mean()),
+                    "paired_diff_se": float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0,
+                }
                 row["validation"][f"{lam:g}"] = entry
                 writer.add_scalar(f"validation/mean_trace_p_lambda_{lam:g}", entry["mean_trace_p"], it)
                 if best_here is None or entry["mean_trace_p"] < best_here[1]["mean_trace_p"]:
@@ -346,8 +375,12 @@ def export(out: str | Path, dest: str | Path) -> Path:
     if state.get("best") is None:
         raise ValueError(f"{out} has no validated value yet")
     src = json.loads((out / "best" / VALUE_FILE).read_text())
-    made_by = {**src["made_by"], "validation": {k: state["best"][k] for k in state["best"] if k != "folder"},
-               "history": state["history"], "exported_from": str(out)}
+    made_by = {
+        **src["made_by"],
+        "validation": {k: state["best"][k] for k in state["best"] if k != "folder"},
+        "history": state["history"],
+        "exported_from": str(out),
+    }
     value = load_value(out / "best")
     del value
     return write_value(

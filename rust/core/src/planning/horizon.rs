@@ -247,6 +247,9 @@ pub fn plan_horizon_leaves(
     Ok((plan, leaves, chosen))
 }
 
+/// The final paths and the index of the chosen one.
+type Leaves = (Vec<Leaf>, usize);
+
 /// The beam search of [`plan_horizon`] (validated `cfg`, `hz`, horizon >= 2), with the final
 /// paths' leaves when `leaf` is given.
 fn search(
@@ -255,7 +258,7 @@ fn search(
     cfg: &PlannerConfig,
     hz: &HorizonConfig,
     leaf: Option<&LeafContext<'_>>,
-) -> Result<(Plan, Option<(Vec<Leaf>, usize)>)> {
+) -> Result<(Plan, Option<Leaves>)> {
     let (cfg, hz) = (*cfg, *hz);
     if objective == Objective::ChnlOptimal {
         return Err(CoreError::invalid(
@@ -605,6 +608,7 @@ mod tests {
     #[test]
     fn the_leaves_without_a_value_are_the_search_and_a_constant_changes_nothing() {
         use crate::planning::value::{LeafContext, LeafValue, N_LEAF_FEATURES};
+        use crate::tracking::PacketDropKalman;
         let ws = ws();
         let s = SensingModel::DEFAULT;
         let p = predictor(false, 60);
@@ -663,7 +667,6 @@ mod tests {
         assert_eq!(compared, 27);
         // The features of H = 2 leaves from independent code: the filter's own expected
         // information (Eq. 16-18) twice, the predictor's P(connected) at the cell centres.
-        use crate::tracking::PacketDropKalman;
         let (robot, x1) = ([24.0, 22.0], [27.0, 25.0]);
         let a: Mat2 = [[0.9, -0.2], [0.25, 0.95]];
         let theta: Mat2 = [[0.1, 0.02], [0.02, 0.15]];

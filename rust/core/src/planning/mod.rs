@@ -32,4 +32,4 @@ pub use lawnmower::{Lawnmower, LawnmowerConfig, Sweep};
 pub use objectives::{
     DEFAULT_THRESHOLD_DB, GammaSchedule, Objective, ObjectiveValue, PlanContext, max_info_trace, objective_values,
 };
-pub use value::{LEAF_FEATURES, Leaf, LeafContext, LeafValue, N_LEAF_FEATURES};
+pub use value::{LEAF_FEATURES, LayerSpec, Leaf, LeafContext, LeafValue, N_LEAF_FEATURES};

@@ -48,6 +48,9 @@ pub const MAX_WIDTH: usize = 1024;
 /// Largest number of layers accepted.
 pub const MAX_LAYERS: usize = 8;
 
+/// One layer as given to [`LeafValue::new`]: (w row-major, n_out, n_in, b).
+pub type LayerSpec = (Vec<f64>, usize, usize, Vec<f64>);
+
 /// One dense layer: `out = w x + b`, `w` row-major (n_out x n_in).
 #[derive(Debug, Clone, PartialEq)]
 struct Layer {
@@ -73,7 +76,7 @@ impl LeafValue {
     /// n_out = 1), the feature normalisation (`feature_std` > 0) and the output's affine map.
     /// Every number must be finite. Errors name the parameter (`layers[i].weight`, ...).
     pub fn new(
-        layers: Vec<(Vec<f64>, usize, usize, Vec<f64>)>,
+        layers: Vec<LayerSpec>,
         feature_mean: Vec<f64>,
         feature_std: Vec<f64>,
         out_scale: f64,
@@ -314,7 +317,7 @@ mod tests {
     fn bad_weights_name_their_parameter() {
         let n = N_LEAF_FEATURES;
         let ok = || (vec![0.0; n], vec![1.0; n]);
-        let cases: Vec<(Vec<(Vec<f64>, usize, usize, Vec<f64>)>, &str)> = vec![
+        let cases: Vec<(Vec<LayerSpec>, &str)> = vec![
             (vec![], "layers"),
             (vec![(vec![0.0; n - 1], 1, n - 1, vec![0.0])], "layers[0].weight"),
             (vec![(vec![0.0; 2 * n], 2, n, vec![0.0; 2])], "layers[0].weight"),

@@ -774,7 +774,7 @@ impl Sim {
         gamma: Option<f64>,
         hz: &HorizonConfig,
         value: Option<&LeafValue>,
-    ) -> Result<(Action, Vec<(Leaf, Action)>, usize)> {
+    ) -> Result<PlannerLeaves> {
         let ep = self.episode()?;
         let s = &self.scenario;
         let gamma = match (objective, gamma) {
@@ -832,6 +832,10 @@ impl Sim {
         })
     }
 }
+
+/// [`Sim::planner_leaves`]' result: the action, the final paths with their first controls as
+/// actions, the chosen path's index.
+pub type PlannerLeaves = (Action, Vec<(Leaf, Action)>, usize);
 
 /// The action of the control `u` [m] (`||u|| <= u_max`): continuous u / u_max (clamped to
 /// [-1, 1]), discrete the action whose control ([`Sim::control`]) is nearest u (ties: the lower
