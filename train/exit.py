@@ -12,12 +12,13 @@ Expert iteration of the beam search's learned leaf value (``planning::value``; A
    less tr P to come scores more); each is validated on the ``validation`` split, paired with the search without a
    value on the same seeds; the best (iteration, lambda) by validation mean tr P is kept in ``DIR/best``.
 
-Iteration 0 rolls out the search without a value. Every iteration ends with a checkpoint (``DIR/state.json``, the
-data ``DIR/data.npz``, the values ``DIR/iter_<i>/lambda_<l>/``), written atomically; ``--resume`` continues after
-the last one. TensorBoard logs in ``DIR/tb``, a tqdm bar over the episodes. ``--export DEST`` writes the best
-value's folder (``value.json`` with ``made_by``: the config, the command, the iteration, lambda, its validation
-numbers and fit) to DEST, e.g. ``train/agents/TargetTracking-v0_paper_tracking_value``; evaluate it with
-``baselines.evaluate --policies nonmyopic,nonmyopic:value=DEST,horizon=12,beam_width=16``.
+Iteration 0 rolls out the search without a value. Every iteration ends with a checkpoint (``DIR/state.json``, the data
+``DIR/data.npz``, the values ``DIR/iter_<i>/lambda_<l>/``), written atomically; ``--resume`` continues after the last
+one (with more ``iterations`` in the config, it extends the run). TensorBoard logs in ``DIR/tb``, a tqdm bar over the
+episodes. ``--export DEST`` writes the best value's folder (``value.json`` with ``made_by``: the config, the command,
+the iteration, lambda, its validation numbers and fit) to DEST, e.g.
+``train/agents/TargetTracking-v0_paper_tracking_value``; evaluate it with ``baselines.evaluate --policies
+nonmyopic,nonmyopic:value=DEST,horizon=12,beam_width=16``.
 """
 
 from __future__ import annotations
@@ -248,8 +249,12 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
         if not state_file.is_file():
             raise FileNotFoundError(f"--resume: no checkpoint in {out} (state.json missing)")
         state = json.loads(state_file.read_text())
-        if state["config"] != json.loads(json.dumps(asdict(cfg))):
-            raise ValueError(f"--resume: the config of {out} is not {config}'s")
+        now = json.loads(json.dumps(asdict(cfg)))
+        if {k: v for k, v in state["config"].items() if k != "iterations"} != {
+            k: v for k, v in now.items() if k != "iterations"
+        }:
+            raise ValueError(f"--resume: the config of {out} is not {config}'s (only 'iterations' may change)")
+        state["config"] = now
         with np.load(out / "data.npz") as z:
             data = {k: z[k] for k in z.files}
     else:
