@@ -165,8 +165,8 @@ def value_table(path: str, episodes: int, every: int) -> list[str]:
     base = float(np.median(times[names[0]]))
     lines = [
         f"\nA learned leaf value ({path}; shapes {value.shapes}) at the same states ({episodes} paper_tracking "
-        f"episodes driven by the default planner, one decision of each search in turn every {every} steps; ms per decision "
-        "including the Python call):\n",
+        f"episodes driven by the default planner, one decision of each search in turn every {every} steps; ms per "
+        "decision including the Python call):\n",
         "| search | median [ms] | mean [ms] | p90 [ms] | vs no value (median) |",
         "|---|---:|---:|---:|---:|",
     ]
