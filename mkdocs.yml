@@ -95,6 +95,7 @@ nav:
       - Planner fragility: benchmarks/planner_fragility.md
       - Planners' frontier: benchmarks/frontier.md
       - Beam search before and after: benchmarks/beam_search.md
+      - Learned leaf value: benchmarks/learned_value.md
       - Planners' frontier, CommAware and ChannelLearning: benchmarks/frontier_secondary.md
       - Long run: benchmarks/long_run.md
       - Beta study: benchmarks/beta_study.md
