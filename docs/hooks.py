@@ -4,7 +4,8 @@
 ``train/README.md`` and the other pages below live beside their code and are read there on GitHub; this hook adds
 them to the site under the same paths, so each has one source and its relative links (figures, other pages) work
 in both places. A mirrored page's link into ``docs/`` (right on GitHub) is rewritten to where that page is served
-(the site's root is ``docs/``).
+(the site's root is ``docs/``), and a ``docs/`` page's link out to a mirrored page (``../BENCHMARKS.md``, right on
+GitHub) to where that page is served.
 """
 
 from __future__ import annotations
@@ -51,20 +52,35 @@ def on_files(files: Files, config: Any) -> Files:
 _LINK = re.compile(r"\]\(([^)\s#]+)(#[^)\s]*)?\)")
 
 
+def _mirrored(path: PurePosixPath) -> bool:
+    """Whether repository path ``path`` is one of the files that ``MIRRORED`` adds to the site."""
+    return any(path.match(pattern) and len(path.parts) == len(PurePosixPath(pattern).parts) for pattern in MIRRORED)
+
+
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Files) -> str:
-    """Rewrites a mirrored page's relative links into ``docs/`` to their site paths (MkDocs ``on_page_markdown``)."""
-    if Path(page.file.src_dir).resolve() != ROOT:
-        return markdown
+    """Rewrites relative links between ``docs/`` and the mirrored pages to their site paths (``on_page_markdown``).
+
+    A mirrored page's link into ``docs/`` and a ``docs/`` page's link out to a mirrored file (``../train/README.md``,
+    right on GitHub) both become the path where the target is served; other links are left to MkDocs.
+    """
+    mirrored_page = Path(page.file.src_dir).resolve() == ROOT
     here = PurePosixPath(page.file.src_uri).parent
+    # The page's folder as a repository path.
+    repo_here = here if mirrored_page else PurePosixPath("docs") / here
 
     def rewrite(match: re.Match[str]) -> str:
         target, anchor = match.group(1), match.group(2) or ""
         if "://" in target or target.startswith("/"):
             return match.group(0)
-        parts = PurePosixPath(os.path.normpath(here / target)).parts
-        if not parts or parts[0] != "docs":
+        repo_target = PurePosixPath(os.path.normpath(repo_here / target))
+        parts = repo_target.parts
+        if mirrored_page and parts and parts[0] == "docs":
+            served = PurePosixPath(*parts[1:])
+        elif not mirrored_page and parts and parts[0] != "docs" and _mirrored(repo_target):
+            served = repo_target
+        else:
             return match.group(0)
-        served = os.path.relpath(PurePosixPath(*parts[1:]), here if str(here) != "." else ".")
-        return f"]({PurePosixPath(served).as_posix()}{anchor})"
+        relative = os.path.relpath(served, here if str(here) != "." else ".")
+        return f"]({PurePosixPath(relative).as_posix()}{anchor})"
 
     return _LINK.sub(rewrite, markdown)
