@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from baselines.backends import BACKENDS, Backend, LocalBackend, MissingExtraError, make_backend, run_jobs
+from baselines.leaf_value import value_path
 from baselines.policies import PolicySpec, parse_policy, parse_value, resolve_agent, split_policy_list
 from baselines.results import write_csv, write_figure, write_json
 from baselines.runner import (
@@ -769,7 +770,7 @@ def _git(*args: str) -> str:
 
 
 def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
-    """policy label -> the checkpoint it loads (path, sha256, the commit that last changed it)."""
+    """policy label -> the checkpoint (or leaf-value file) it loads (path, sha256, the commit that last changed it)."""
     import hashlib
 
     out = {}
@@ -778,9 +779,12 @@ def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
             for pol in config["policies"]:
                 spec = parse_policy({"name": pol["name"], **pol["options"], "label": pol["label"]})
                 spec = resolve_agent(spec, env_id, sc["preset"] or default_preset(env_id))
-                if spec.name != "sb3":
+                if spec.name == "nonmyopic" and spec.options.get("value") is not None:
+                    path = value_path(spec.options["value"])  # a learned leaf value: its value.json
+                elif spec.name != "sb3":
                     continue
-                path = Path(str(spec.options["path"]))
+                else:
+                    path = Path(str(spec.options["path"]))
                 if path.is_absolute() and path.is_relative_to(Path.cwd()):
                     path = path.relative_to(Path.cwd())  # the checkout's path, the same on every machine
                 digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""

@@ -149,7 +149,10 @@ RESULT_FILES = sorted((ROOT / "train" / "agents").glob("*/test.json"))
 
 
 def test_every_committed_agent_has_a_test_split_result():
-    agents = sorted(p.parent for p in (ROOT / "train" / "agents").glob("*/model.zip"))
+    # An SB3 agent (model.zip) or a leaf value of the beam search (value.json, train.exit).
+    agents = sorted(
+        p.parent for name in ("model.zip", "value.json") for p in (ROOT / "train" / "agents").glob(f"*/{name}")
+    )
     assert agents and [p.parent for p in RESULT_FILES] == agents
 
 
