@@ -19,6 +19,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from baselines.policies import parse_policy
+
 __all__ = ["agents", "combined", "main", "markdown"]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,11 +118,21 @@ def agents(records: Sequence[Mapping[str, Any]]) -> str:
         # The agent's row: ``agent``, or an ``agent:variant=V`` of the agent's variant.
         agent = next((row for policy, row in rows.items() if policy.split(":")[0] == "agent"), None)
         ref = rows[record["reference"]]
-        if agent is None:
+        # Or a learned leaf value of the beam search (``nonmyopic:value=train/agents/<folder>``, train.exit).
+        valued = next((row for policy, row in rows.items() if policy.startswith("nonmyopic:value=")), None)
+        if agent is None and valued is None:
             continue
-        folder = Path(next(v["path"] for k, v in record["agents"].items() if k.startswith("agent"))).parent
+        if agent is None:
+            agent = valued
+            folder = Path(str(parse_policy(agent["policy"]).options["value"]))
+        else:
+            folder = Path(next(v["path"] for k, v in record["agents"].items() if k.startswith("agent"))).parent
         trained, here = "-", ROOT / "train" / "agents" / folder.name
-        if (here / "agent.json").is_file() and (here / "train_summary.json").is_file():
+        if (here / "value.json").is_file():
+            made_by = json.loads((here / "value.json").read_text())["made_by"]
+            wall = sum(row.get("seconds", 0.0) for row in made_by.get("history", []))
+            trained = f"train.exit, {len(made_by.get('history', []))} iterations (run: {wall / 60:.0f} min)"
+        elif (here / "agent.json").is_file() and (here / "train_summary.json").is_file():
             steps = json.loads((here / "agent.json").read_text())["num_timesteps"]
             run = json.loads((here / "train_summary.json").read_text())
             wall = run.get("wall_s", run.get("wall_s_to_this_checkpoint", math.nan))
