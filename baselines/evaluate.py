@@ -82,6 +82,7 @@ __all__ = [
     "ConfigError",
     "Evaluation",
     "ScenarioSpec",
+    "agent_files",
     "evaluate",
     "evaluation_seeds",
     "format_table",
@@ -768,11 +769,24 @@ def _git(*args: str) -> str:
         return ""
 
 
-def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
-    """policy label -> the checkpoint it loads (path, sha256, the commit that last changed it)."""
+def agent_files(paths: Mapping[str, str | Path]) -> dict[str, dict[str, str]]:
+    """policy label -> its checkpoint file's path (relative to the checkout), sha256 and the commit that last
+    changed it."""
     import hashlib
 
     out = {}
+    for key, path in paths.items():
+        path = Path(path)
+        if path.is_absolute() and path.is_relative_to(Path.cwd()):
+            path = path.relative_to(Path.cwd())  # the checkout's path, the same on every machine
+        digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
+        out[key] = {"path": str(path), "sha256": digest, "commit": _git("log", "-1", "--format=%H", "--", str(path))}
+    return out
+
+
+def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
+    """policy label -> the checkpoint it loads (:func:`agent_files`)."""
+    paths = {}
     for env_id in config["envs"]:
         for sc in config["scenarios"]:
             for pol in config["policies"]:
@@ -781,18 +795,23 @@ def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
                 if spec.name != "sb3":
                     continue
                 path = Path(str(spec.options["path"]))
-                if path.is_absolute() and path.is_relative_to(Path.cwd()):
-                    path = path.relative_to(Path.cwd())  # the checkout's path, the same on every machine
-                digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
                 key = pol["label"] if pol["name"] != "agent" else f"{pol['label']} ({path.parent.name})"
-                commit = _git("log", "-1", "--format=%H", "--", str(path))
-                out[key] = {"path": str(path), "sha256": digest, "commit": commit}
-    return out
+                paths[key] = path
+    return agent_files(paths)
 
 
-def write_record(path: str | Path, result: Evaluation, argv: Sequence[str], wall_s: float) -> Path:
-    """The result file of a run (a final row's provenance): the command that reproduces it, the commit it ran at,
-    the checkpoints it loaded, its split and seeds, the summary and every episode's scalars."""
+def write_record(
+    path: str | Path,
+    result: Evaluation,
+    argv: Sequence[str],
+    wall_s: float,
+    *,
+    module: str = "baselines.evaluate",
+    agents: Mapping[str, str | Path] | None = None,
+) -> Path:
+    """The result file of a run (a final row's provenance): the command that reproduces it (``python -m module
+    argv``), the commit it ran at, the checkpoints it loaded (``agents``: label -> checkpoint file; default those
+    of ``result.config``'s policies), its split and seeds, the summary and every episode's scalars."""
     import shlex
 
     episodes: dict[str, dict[str, dict[str, list[float]]]] = {}
@@ -802,10 +821,10 @@ def write_record(path: str | Path, result: Evaluation, argv: Sequence[str], wall
         for key in RECORD_SCALARS:
             per.setdefault(key, []).append(getattr(r, key))
     record = {
-        "command": "python -m baselines.evaluate " + shlex.join(argv),
+        "command": f"python -m {module} " + shlex.join(argv),
         "commit": _git("rev-parse", "HEAD"),
         "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
-        "agents": _agents(result.config),
+        "agents": _agents(result.config) if agents is None else agent_files(agents),
         "split": result.config["split"],
         "episodes": result.config["episodes"],
         "seeds": [result.records[0].seed, max(r.seed for r in result.records)] if result.records else [],

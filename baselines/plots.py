@@ -3,7 +3,8 @@
 - :func:`plot_series`: a per-step trace (tr P(t|t), ANMSE) against time, one line per policy with its 95 %
   bootstrap band over seeds.
 - :func:`plot_trajectories`: one panel per policy on the same seed: the true SNR map (viridis) with the
-  threshold contour, the robot's path (start and end marked), the true target path and the base station.
+  threshold contour, the robot's path (start and end marked; a team's record: every robot's, in
+  :data:`ROBOT_COLORS`), the true target path and the base station.
 
 Colours, line styles and the figure canvas are those of :mod:`baselines.style`.
 """
@@ -18,9 +19,13 @@ import numpy as np
 
 from baselines.runner import EpisodeRecord
 from baselines.stats import BOOTSTRAP_SEED, N_RESAMPLES, mean_ci
-from baselines.style import BASE_STATION, TARGET, curve_style, figure
+from baselines.style import BASE_STATION, OKABE_ITO, TARGET, curve_style, figure
 
 __all__ = ["plot_series", "plot_trajectories"]
+
+#: Path colours of the robots of a team (robot 0 white, as a single robot), visible on viridis and unlike the
+#: target's and the base station's.
+ROBOT_COLORS = ("white", OKABE_ITO["sky_blue"], OKABE_ITO["vermillion"], OKABE_ITO["yellow"], OKABE_ITO["black"])
 
 #: Axis labels of the per-step traces.
 SERIES_LABELS = {
@@ -107,10 +112,11 @@ def plot_trajectories(records: Mapping[str, EpisodeRecord], title: str = "") -> 
         if len(rec.target):
             ax.plot(rec.target[:, 0], rec.target[:, 1], "--", color=TARGET, linewidth=1.5, path_effects=stroke)
             ax.plot(*rec.target[-1], "X", color=TARGET, mec="k", markersize=8)
-        p = rec.positions
-        ax.plot(p[:, 0], p[:, 1], "-", color="white", linewidth=1.5, path_effects=stroke)
-        ax.plot(*p[0], "o", color="white", mec="k", markersize=8)
-        ax.plot(*p[-1], "s", color="white", mec="k", markersize=8)
+        for k, p in enumerate(rec.robots if rec.robots is not None else rec.positions[None]):
+            color = ROBOT_COLORS[k % len(ROBOT_COLORS)]
+            ax.plot(p[:, 0], p[:, 1], "-", color=color, linewidth=1.5, path_effects=stroke)
+            ax.plot(*p[0], "o", color=color, mec="k", markersize=8)
+            ax.plot(*p[-1], "s", color=color, mec="k", markersize=8)
         ax.plot(bx, by, "^", color=BASE_STATION, mec="k", markersize=11, clip_on=False)
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
@@ -121,8 +127,20 @@ def plot_trajectories(records: Mapping[str, EpisodeRecord], title: str = "") -> 
     for ax in axes[n:]:
         ax.set_visible(False)
     fig.colorbar(image, ax=list(axes[:n]), label="true SNR [dB]", shrink=0.9)
+    n_robots = max(len(r.robots) if r.robots is not None else 1 for r in records.values())
+    paths = [
+        Line2D(
+            [],
+            [],
+            color=ROBOT_COLORS[k % len(ROBOT_COLORS)],
+            linewidth=1.5,
+            path_effects=stroke,
+            label="robot path" if n_robots == 1 else f"robot {k} path",
+        )
+        for k in range(n_robots)
+    ]
     handles = [
-        Line2D([], [], color="white", linewidth=1.5, path_effects=stroke, label="robot path"),
+        *paths,
         Line2D([], [], marker="o", color="white", mec="k", linestyle="none", markersize=8, label="robot start"),
         Line2D([], [], marker="s", color="white", mec="k", linestyle="none", markersize=8, label="robot end"),
         Line2D([], [], color=TARGET, linestyle="--", path_effects=stroke, label="true target path"),

@@ -93,6 +93,9 @@ class EpisodeRecord:
     positions: np.ndarray  #: (n_steps + 1, 2) robot positions q(t) [m]
     target: np.ndarray  #: (n_steps + 1, 2) true target x(t) [m]; (0, 2) without a target
     world: World | None = None  #: kept for the chunk's ``world_seeds`` only
+    #: (N, n_steps + 1, 2) every robot's positions [m] of a team's episode (``baselines.team``; ``positions`` is
+    #: robot 0's, ``received`` the fraction of the robots' packets received); None for one robot
+    robots: np.ndarray | None = None
 
     #: Names of the scalar fields (the columns of the per-episode CSV).
     SCALARS = ("n_steps", "mean_trace_p", "delivery_ratio", "information", "final_anmse", "episode_return")

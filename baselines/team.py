@@ -1,157 +1,334 @@
-"""Paired evaluation of the team planners (``commaware._core.Team.planner_actions``) on a team preset.
+"""Paired evaluation of team policies on a team preset (the PettingZoo envs of :mod:`commaware.team`).
 
-A policy is ``<team>:<objective>``: ``team`` ``independent`` (each robot blind to the others) or ``sequential``
-(robots choose in turn, conditioning on the earlier robots' choices), ``objective`` a ``planner_action``
-objective or ``trace_p`` (the team's A-optimal objective, ``commaware_core::team::planning``); ``random`` draws
-uniform actions. Every policy runs on the same seeds of one split (``baselines.seeds``), so differences are
-paired. Per episode: the station's mean tr P over steps 1..T [m^2], its ANMSE per step, packets received.
+The team's episodes become :class:`baselines.runner.EpisodeRecord` s (the station's traces; ``robots`` every
+robot's path), so the statistics, tables, figures and result files are those of :mod:`baselines.evaluate`: the
+mean with its bootstrap CI, rliable's IQM and P(better), the paired differences against a reference policy, the
+per-step bands and one picture with every robot's path (``trajectories_<env>_<preset>.png``), and ``--record``'s
+result file. Seeds are the splits of :mod:`baselines.seeds` (``--split dev`` for every decision, ``test`` once
+per policy for a final row); every policy meets the same world on the same seed (``env.reset(seed=s)``).
+
+Policies:
+
+- ``<team>:<objective>``: the Rust team planner (``TeamEnv.planner_actions``): ``team`` ``independent`` (each
+  robot blind to the others) or ``sequential`` (robots choose in turn), ``objective`` a ``planner_action``
+  objective or ``trace_p`` (the team's A-optimal objective);
+- ``random``: uniform actions (seeded from the episode seed);
+- ``team_sb3:PATH``: a shared-parameter SB3 agent (an agent folder of ``train.team``, or its ``model.zip``): one
+  policy, every robot from its own observation;
+- ``agent``: the committed team agent of the preset, ``train/agents/team/<preset>``.
+
+Per episode (station's belief): mean tr P over steps 1..T [m^2] (``mean_trace_p``), final ANMSE, the fraction of
+the robots' packets received (``delivery_ratio``), the information delivered summed over the robots [m^-2] and
+the shared return.
 
     python -m baselines.team --preset team_tracking --policies independent:tgt,sequential:trace_p \\
-        --reference independent:tgt --episodes 100 --split dev --out runs/team/team_tracking.json
+        --reference independent:tgt --episodes 100 --split dev --out runs/team/team_tracking
 
-``--n-robots`` overrides the preset's team size (e.g. 1 for the single-robot reference of ``team_learning``).
+``--n-robots`` overrides the preset's team size (e.g. 1 for the single-robot reference of ``team_learning``);
+``--reach DIR`` (a results folder of the same seeds, e.g. ``--n-robots 1``) reports the steps each policy's
+station needs to reach the final ANMSE of that folder's first policy.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
+import csv
+import datetime as _dt
+import sys
 import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from commaware import _core
 
-from baselines import seeds as seed_splits
-from baselines.stats import mean_ci, paired_difference
+from baselines.evaluate import Evaluation, _versions, summarize, write_record, write_results
+from baselines.runner import EpisodeRecord, _world
+from baselines.seeds import get_split
+from baselines.stats import BOOTSTRAP_SEED, N_RESAMPLES
+
+__all__ = [
+    "TEAM_AGENTS_DIR",
+    "TeamSB3Policy",
+    "env_id_of",
+    "evaluate",
+    "main",
+    "make_team_policy",
+    "run_episode",
+    "steps_to_reach",
+]
+
+#: The committed team agents: ``train/agents/team/<preset>`` (``agent`` loads the preset's).
+TEAM_AGENTS_DIR = Path(__file__).resolve().parents[1] / "train" / "agents" / "team"
+TEAMS = ("independent", "sequential")
 
 
-def run_episode(team: _core.Team, policy: str, seed: int) -> dict[str, Any]:
-    """One episode of ``policy`` from ``seed``: per-step station tr P, ANMSE and packets received."""
-    team.reset(seed)
-    steps = int(team.to_dict()["max_episode_steps"])
-    rng = np.random.default_rng(seed)
-    discrete = team.to_dict()["action_type"] == "discrete"
+def env_id_of(task: str) -> str:
+    """The record's env id of a team task: ``commaware.team.learning`` or ``commaware.team.tracking``."""
+    return "commaware.team.learning" if task == "channel_learning" else "commaware.team.tracking"
+
+
+class _Planner:
+    def __init__(self, team: str, objective: str):
+        self.team, self.objective = team, objective
+
+    def reset(self, seed: int) -> None:
+        pass
+
+    def actions(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
+        return env.planner_actions(self.team, self.objective)
+
+
+class _Random:
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def actions(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
+        space = env.action_space(env.possible_agents[0])
+        n = len(env.possible_agents)
+        if hasattr(space, "n"):
+            a: Any = self.rng.integers(0, space.n, size=n)
+            return {x: int(a[i]) for i, x in enumerate(env.possible_agents)}
+        a = self.rng.uniform(-1, 1, size=(n, 2)).astype(np.float32)
+        return {x: a[i] for i, x in enumerate(env.possible_agents)}
+
+
+class TeamSB3Policy:
+    """A shared-parameter SB3 agent (``model.zip``, with ``vecnormalize.pkl`` beside it if present): every robot's
+    action from its own observation, in one deterministic forward pass over the robots."""
+
+    def __init__(self, path: str | Path):
+        import pickle
+
+        from stable_baselines3 import PPO
+
+        path = Path(path)
+        model = path / "model.zip" if path.is_dir() else path
+        if not model.is_file():
+            raise ValueError(f"invalid team_sb3 path: {str(path)!r} holds no model.zip")
+        self.path = model
+        self.model = PPO.load(str(model), device="cpu")
+        self.vecnormalize = None
+        stats = model.with_name("vecnormalize.pkl")
+        if stats.is_file():
+            with open(stats, "rb") as f:
+                self.vecnormalize = pickle.load(f)
+            self.vecnormalize.training = False
+
+    def reset(self, seed: int) -> None:
+        pass
+
+    def actions(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
+        agents = env.possible_agents
+        batch = {k: np.stack([obs[a][k] for a in agents]) for k in obs[agents[0]]}
+        if self.vecnormalize is not None and self.vecnormalize.norm_obs:
+            batch = self.vecnormalize.normalize_obs(batch)
+        a, _ = self.model.predict(batch, deterministic=True)
+        return {x: (int(a[i]) if np.ndim(a) == 1 else a[i]) for i, x in enumerate(agents)}
+
+
+def make_team_policy(spec: str, preset: str) -> Any:
+    """The policy of ``spec`` (module docs) for ``preset``; ``ValueError`` naming a bad spec."""
+    if spec == "random":
+        return _Random()
+    if spec == "agent":
+        return TeamSB3Policy(TEAM_AGENTS_DIR / preset)
+    if spec.startswith("team_sb3:"):
+        return TeamSB3Policy(spec.split(":", 1)[1])
+    team, _, objective = spec.partition(":")
+    if team not in TEAMS or not objective:
+        raise ValueError(
+            f"invalid policy {spec!r}: <team>:<objective> with team in {TEAMS}, random, team_sb3:PATH or agent"
+        )
+    return _Planner(team, objective)
+
+
+def run_episode(
+    env: Any, policy: Any, seed: int, label: str, scenario: str, *, keep_world: bool = False
+) -> EpisodeRecord:
+    """One episode of ``policy`` in the team env ``env`` from ``env.reset(seed=seed)``: an :class:`EpisodeRecord`
+    of the station (``received``: the fraction of the robots' packets received at each step; ``positions``
+    robot 0's path, ``robots`` every robot's)."""
+    obs, _ = env.reset(seed=int(seed))
+    policy.reset(int(seed))
+    team = env.team
     n = team.n_robots
-    trace_p, anmse, received = [], [], []
-    for _ in range(steps):
-        if policy == "random":
-            a = (
-                rng.integers(0, team.scenario.n_discrete_actions, size=n)
-                if discrete
-                else rng.uniform(-1, 1, size=(n, 2)).astype(np.float32)
-            )
-        else:
-            mode, objective = policy.split(":", 1)
-            a = team.planner_actions(mode, objective)
-        _, _, _, _, info = team.step(a)
-        trace_p.append(info["trace_p"])
-        anmse.append(info["anmse"])
-        received.append(info["n_received"])
-    return {
-        "seed": seed,
-        "mean_trace_p": float(np.mean(trace_p)),
-        "final_anmse": anmse[-1],
-        "anmse": anmse,
-        "received_fraction": float(np.sum(received)) / (n * steps),
-    }
+    has_target = env.task != "channel_learning"
+    world = _world(env.render_state()) if keep_world else None
+    targets = [team.target()] if has_target else []
+    keys = ("trace_p", "anmse", "anmse_realized", "received", "expected_innovation", "realized_innovation", "reward")
+    steps: dict[str, list[float]] = {k: [] for k in keys}
+    while env.agents:
+        obs, rewards, _, _, infos = env.step(policy.actions(env, obs))
+        station = infos[env.possible_agents[0]]["team"]
+        steps["trace_p"].append(station["trace_p"])
+        steps["anmse"].append(station["anmse"])
+        steps["anmse_realized"].append(station["anmse_realized"])
+        steps["received"].append(station["n_received"] / n)
+        steps["expected_innovation"].append(sum(infos[a]["expected_innovation"] for a in env.possible_agents))
+        steps["realized_innovation"].append(sum(infos[a]["realized_innovation"] for a in env.possible_agents))
+        steps["reward"].append(float(rewards[env.possible_agents[0]]))
+        if has_target:
+            targets.append(team.target())
+    traces = {k: np.asarray(v, dtype=np.float64) for k, v in steps.items()}
+    robots = np.stack([team.trajectory(i) for i in range(n)])
+    return EpisodeRecord(
+        env_id=env_id_of(env.task),
+        scenario=scenario,
+        policy=label,
+        seed=int(seed),
+        n_steps=len(steps["reward"]),
+        mean_trace_p=float(np.mean(traces["trace_p"])),
+        delivery_ratio=float(np.mean(traces["received"])),
+        information=float(np.sum(traces["realized_innovation"])),
+        final_anmse=float(traces["anmse"][-1]),
+        episode_return=float(np.sum(traces["reward"])),
+        positions=robots[0],
+        target=np.array(targets, dtype=np.float64).reshape(-1, 2),
+        world=world,
+        robots=robots,
+        **traces,
+    )
 
 
-def evaluate(preset: str, policies: list[str], seeds: range, overrides: dict[str, Any]) -> dict[str, Any]:
-    """Every policy on every seed (the same team scenario)."""
-    team = _core.Team(preset, **overrides)
-    out: dict[str, Any] = {"preset": preset, "overrides": overrides, "seeds": [seeds.start, seeds.stop], "runs": {}}
-    for p in policies:
+def evaluate(
+    preset: str,
+    policies: Sequence[str],
+    seeds: Sequence[int],
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    reference: str | None = None,
+    split: str | None = None,
+    n_resamples: int = N_RESAMPLES,
+    bootstrap_seed: int = BOOTSTRAP_SEED,
+    out: str | Path | None = None,
+    plots: bool = True,
+) -> Evaluation:
+    """Every policy on every seed of ``preset`` (the same team scenario), summarised by
+    :func:`baselines.evaluate.summarize` (paired against ``reference``); ``out``: the results folder of
+    :func:`baselines.evaluate.write_results` (the trajectories figure on the first seed: every robot's path)."""
+    from commaware import _core
+    from commaware.team import TeamEnv
+
+    overrides = dict(overrides or {})
+    if reference is not None and reference not in policies:
+        raise ValueError(f"invalid reference: {reference!r} is not one of the policies {list(policies)}")
+    task = str(_core.Team(preset, **overrides).to_dict()["task"])
+    env = TeamEnv(task=task, scenario=preset, **overrides)
+    seeds = [int(s) for s in seeds]
+    started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    records: list[EpisodeRecord] = []
+    wall: dict[str, float] = {}
+    for spec in policies:
+        policy = make_team_policy(spec, preset)
         t0 = time.perf_counter()
-        out["runs"][p] = [run_episode(team, p, s) for s in seeds]
-        out.setdefault("wall_s", {})[p] = time.perf_counter() - t0
-    return out
+        records += [run_episode(env, policy, s, spec, preset, keep_world=s == seeds[0]) for s in seeds]
+        wall[spec] = time.perf_counter() - t0
+    summary = summarize(records, reference, n_resamples, bootstrap_seed)
+    config = {
+        "envs": [env_id_of(task)],
+        "preset": preset,
+        "overrides": overrides,
+        "n_robots": env.team.n_robots,
+        "policies": list(policies),
+        "episodes": len(seeds),
+        "split": split,
+        "seed0": seeds[0] if seeds else None,
+        "reference": reference,
+        "n_resamples": n_resamples,
+        "bootstrap_seed": bootstrap_seed,
+        "workers": 1,
+        "wall_s": wall,
+        "started": started,
+        "finished": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "versions": _versions(),
+    }
+    result = Evaluation(records, summary, config)
+    if out is not None:
+        result.out = Path(out)
+        write_results(out, records, summary, config, plots=plots, trajectory_seed=seeds[0] if seeds else None)
+    return result
 
 
-def summary(result: dict[str, Any], reference: str | None, metric: str) -> list[str]:
-    """One line per policy: the metric's mean with its CI, and the paired difference to ``reference``."""
-    lines = []
-    runs = result["runs"]
-    for p, eps in runs.items():
-        v = np.array([e[metric] for e in eps])
-        m = mean_ci(v)
-        line = f"{p:28s} {metric} {m.mean:.5g} [{m.low:.5g}, {m.high:.5g}]"
-        line += f"  received {np.mean([e['received_fraction'] for e in eps]):.3f}"
-        if reference is not None and p != reference:
-            r = np.array([e[metric] for e in runs[reference]])
-            d, wins = paired_difference(v, r)
-            line += f"  vs {reference}: {100 * d.mean / r.mean():+.1f} % [{100 * d.low / r.mean():+.1f}, "
-            line += f"{100 * d.high / r.mean():+.1f}], better on {100 * wins:.0f} % of seeds"
-        lines.append(line)
-    return lines
-
-
-def steps_to_reach(episodes: list[dict[str, Any]], targets: list[dict[str, Any]]) -> np.ndarray:
-    """Per seed, the first step t (1-based) at which the station's ANMSE of ``episodes`` is at most the final ANMSE
-    of ``targets`` (the same seeds, e.g. one robot); ``inf`` where it never gets there."""
+def steps_to_reach(episodes: Sequence[EpisodeRecord], targets: Mapping[int, float]) -> np.ndarray:
+    """Per episode, the first step t (1-based) at which the station's ANMSE is at most ``targets[seed]`` (e.g. the
+    final ANMSE of one robot on the same seed); ``inf`` where it never gets there."""
     out = []
-    for e, r in zip(episodes, targets, strict=True):
-        if e["seed"] != r["seed"]:
-            raise ValueError(f"invalid targets: seed {r['seed']} against {e['seed']}: not paired")
-        below = np.flatnonzero(np.asarray(e["anmse"]) <= r["final_anmse"])
+    for e in episodes:
+        if e.seed not in targets:
+            raise ValueError(f"invalid targets: no value for seed {e.seed}: not paired")
+        below = np.flatnonzero(np.asarray(e.anmse) <= targets[e.seed])
         out.append(below[0] + 1.0 if below.size else np.inf)
     return np.asarray(out)
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def _final_anmse(folder: Path) -> tuple[str, dict[int, float]]:
+    """The first policy of a results folder and its final ANMSE by seed (``episodes.csv``)."""
+    with open(folder / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    first = rows[0]["policy"]
+    return first, {int(r["seed"]): float(r["final_anmse"]) for r in rows if r["policy"] == first}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.team", description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", required=True)
-    ap.add_argument("--policies", required=True, help="comma-separated <team>:<objective> or random")
+    ap.add_argument("--policies", required=True, help="comma-separated policy specs (module docs)")
     ap.add_argument("--reference", default=None)
-    ap.add_argument("--metric", default="mean_trace_p", choices=["mean_trace_p", "final_anmse"])
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--split", default="dev", choices=["dev", "test", "validation"])
     ap.add_argument("--n-robots", type=int, default=None)
-    ap.add_argument(
-        "--reach",
-        default=None,
-        help="a result JSON of the same seeds (e.g. --n-robots 1): report the steps each policy needs to reach its "
-        "first policy's final ANMSE",
-    )
-    ap.add_argument("--results", default=None, help="read the episodes from this JSON (of --out) instead of running")
-    ap.add_argument("--out", default=None, help="JSON file of every episode (written atomically)")
+    ap.add_argument("--reach", default=None, type=Path, help="a results folder of the same seeds (module docs)")
+    ap.add_argument("--out", default=None, type=Path, help="results folder (default runs/team-<timestamp>)")
+    ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--resamples", type=int, default=N_RESAMPLES)
+    ap.add_argument("--record", default=None, type=Path, help="the result file of a final row (--split test)")
+    ap.add_argument("--overwrite", action="store_true", help="let --record replace an existing file")
     args = ap.parse_args(argv)
-    policies = args.policies.split(",")
-    if args.reference is not None and args.reference not in policies:
-        raise SystemExit(f"--reference {args.reference!r} is not one of --policies")
+    if args.record is not None and args.record.exists() and not args.overwrite:
+        print(f"{ap.prog}: error: --record: {args.record} exists (the test split is read once)", file=sys.stderr)
+        return 2
     overrides = {} if args.n_robots is None else {"n_robots": args.n_robots, "robot_starts": None}
-    seeds = seed_splits.get_split(args.split).seeds(args.episodes)
-    if args.results:
-        with open(args.results) as f:
-            result = json.load(f)
-        result["runs"] = {p: result["runs"][p] for p in policies}
-    else:
-        result = evaluate(args.preset, policies, seeds, overrides)
-        result["split"] = args.split
-    for line in summary(result, args.reference, args.metric):
-        print(line)
+    out = args.out or Path("runs") / f"team-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    t0 = time.monotonic()
+    try:
+        result = evaluate(
+            args.preset,
+            args.policies.split(","),
+            get_split(args.split).seeds(args.episodes),
+            overrides,
+            reference=args.reference,
+            split=args.split,
+            n_resamples=args.resamples,
+            out=out,
+            plots=not args.no_plots,
+        )
+    except ValueError as e:
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
+        return 2
+    print(result.table())
     if args.reach:
-        with open(args.reach) as f:
-            ref = json.load(f)
-        ref_policy = next(iter(ref["runs"]))
-        steps = int(_core.Team(args.preset, **overrides).to_dict()["max_episode_steps"])
-        for p, eps in result["runs"].items():
-            t = steps_to_reach(eps, ref["runs"][ref_policy])
+        ref_policy, targets = _final_anmse(args.reach)
+        steps = result.records[0].n_steps
+        for p in result.config["policies"]:
+            t = steps_to_reach([r for r in result.records if r.policy == p], targets)
             frac = t / steps
             print(
-                f"{p:28s} steps to reach {ref_policy} (N = {ref['overrides'].get('n_robots', '?')})'s final ANMSE: "
-                f"median {np.median(t):.0f} of {steps} ({np.median(frac):.2f}), mean fraction "
-                f"{np.mean(np.minimum(frac, 1.0)):.2f}, within half the steps on {100 * np.mean(frac <= 0.5):.0f} % "
-                "of seeds"
+                f"{p:28s} steps to reach {ref_policy} ({args.reach})'s final ANMSE: median {np.median(t):.0f} of "
+                f"{steps} ({np.median(frac):.2f}), within half the steps on {100 * np.mean(frac <= 0.5):.0f} % of seeds"
             )
-    if args.out:
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        tmp = args.out + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(result, f)
-        os.replace(tmp, args.out)
+    print(f"results in {out}")
+    if args.record is not None:
+        argv = list(sys.argv[1:] if argv is None else argv)
+        agents = {p: str(make_team_policy(p, args.preset).path) for p in result.config["policies"] if _is_agent(p)}
+        write_record(args.record, result, argv, time.monotonic() - t0, module="baselines.team", agents=agents)
+        print(f"result file {args.record}")
+    return 0
+
+
+def _is_agent(spec: str) -> bool:
+    return spec == "agent" or spec.startswith("team_sb3:")
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

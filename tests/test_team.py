@@ -83,14 +83,85 @@ def test_bad_input_raises_value_errors_naming_it():
         env.step({"robot_0": np.zeros(2)})
 
 
-def test_team_evaluation_is_paired_and_steps_to_reach_counts_from_one():
+def test_one_robot_team_record_is_the_single_robot_runners():
+    """The team harness on one robot gives the single-robot runner's record of the same seed, bit for bit."""
+    from baselines import runner
+    from baselines import team as team_eval
+    from baselines.policies import make_policy, parse_policy
+
+    env = team_env.TeamEnv(scenario="paper_tracking", max_cycles=30)
+    policy = team_eval.make_team_policy("independent:tgt", "paper_tracking")
+    rec = team_eval.run_episode(env, policy, 10_000, "independent:tgt", "paper_tracking")
+    single = runner.make_env("commaware/TargetTracking-v0", "paper_tracking", {"max_episode_steps": 30})
+    ref = runner.run_episode(single, make_policy(parse_policy("greedy_tgt"), single), 10_000)
+    for key in ("mean_trace_p", "delivery_ratio", "information", "final_anmse", "episode_return"):
+        assert getattr(rec, key) == getattr(ref, key), key
+    assert np.array_equal(rec.positions, ref.positions) and np.array_equal(rec.target, ref.target)
+    assert rec.robots.shape == (1, 31, 2)
+
+
+def test_team_evaluation_is_paired_on_the_split_with_the_protocols_statistics(tmp_path):
+    import json
+
+    from baselines import team as team_eval
+    from baselines.evaluate import summarize
+    from baselines.seeds import DEV
+
+    out = tmp_path / "run"
+    argv = ["--preset", "team_tracking", "--policies", "independent:tgt,random", "--reference", "independent:tgt"]
+    argv += ["--episodes", "3", "--out", str(out), "--resamples", "50", "--record", str(tmp_path / "r.json")]
+    assert team_eval.main(argv) == 0
+    record = json.loads((tmp_path / "r.json").read_text())
+    assert record["command"] == "python -m baselines.team " + " ".join(argv)
+    per = record["per_episode"]["commaware.team.tracking|team_tracking"]
+    assert per["random"]["seed"] == per["independent:tgt"]["seed"] == list(DEV.seeds(3))
+    rows = {r["policy"]: r for r in record["summary"]}
+    ref, rnd = (np.array(per[p]["mean_trace_p"]) for p in ("independent:tgt", "random"))
+    assert rows["random"]["diff_trace_p"] == pytest.approx(np.mean(rnd - ref), rel=1e-12)
+    assert np.isfinite(rows["random"]["iqm_trace_p"]) and np.isfinite(rows["random"]["p_better_trace_p"])
+    assert (out / "trajectories_commaware.team.tracking_team_tracking.png").is_file()
+    assert team_eval.main(argv) == 2  # the record is written once
+    # The same worlds for every policy (paired), and every robot's path in the record.
+    res = team_eval.evaluate("team_tracking", ["independent:tgt", "sequential:trace_p"], [10_000], plots=False)
+    a, b = res.records
+    assert np.array_equal(a.robots[:, 0], b.robots[:, 0]) and not np.array_equal(a.robots, b.robots)
+    assert np.array_equal(a.target, b.target) and a.robots.shape == (2, 201, 2)
+    assert summarize(res.records, "independent:tgt", n_resamples=20)[1]["n_paired"] == 1
+    with pytest.raises(ValueError, match="policy"):
+        team_eval.make_team_policy("joint:tgt", "team_tracking")
+
+
+def test_steps_to_reach_counts_from_one():
+    from types import SimpleNamespace
+
     from baselines import team as team_eval
 
-    out = team_eval.evaluate("team_tracking", ["independent:tgt", "random"], range(10_000, 10_002), {})
-    assert [e["seed"] for e in out["runs"]["random"]] == [10_000, 10_001]
-    assert all(len(e["anmse"]) == 200 for e in out["runs"]["independent:tgt"])
-    eps = [{"seed": 1, "anmse": [0.5, 0.3, 0.1]}, {"seed": 2, "anmse": [0.5, 0.4, 0.3]}]
-    ref = [{"seed": 1, "final_anmse": 0.3}, {"seed": 2, "final_anmse": 0.2}]
-    assert team_eval.steps_to_reach(eps, ref).tolist() == [2.0, float("inf")]
+    eps = [SimpleNamespace(seed=1, anmse=[0.5, 0.3, 0.1]), SimpleNamespace(seed=2, anmse=[0.5, 0.4, 0.3])]
+    assert team_eval.steps_to_reach(eps, {1: 0.3, 2: 0.2}).tolist() == [2.0, float("inf")]
     with pytest.raises(ValueError, match="paired"):
-        team_eval.steps_to_reach(eps, ref[::-1])
+        team_eval.steps_to_reach(eps, {1: 0.3})
+
+
+def test_rgb_array_frames_show_every_robot_and_change_as_they_move():
+    from commaware.render import _TEAM_COLORS
+
+    env = tracking.parallel_env(render_mode="rgb_array", max_cycles=20)
+    env.reset(seed=3)
+    first = env.render()
+    assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3
+    for _ in range(10):
+        env.step(env.planner_actions("sequential", "trace_p"))
+    frame = env.render()
+    assert frame.shape == first.shape and not np.array_equal(frame, first)
+    # Robot 1's marker is drawn in its colour at its position in the connection-probability panel.
+    r0, r1, c0, c1 = env._renderer.panel_boxes()[3]
+    (x0, x1), (y0, y1) = env.render_state()["x"], env.render_state()["y"]
+    q = env.team.positions()[1]
+    col = c0 + (q[0] - x0) / (x1 - x0) * (c1 - c0)
+    row = r1 - (q[1] - y0) / (y1 - y0) * (r1 - r0)
+    want = np.array([int(_TEAM_COLORS[0][i : i + 2], 16) for i in (1, 3, 5)])
+    patch = frame[int(row) - 1 : int(row) + 2, int(col) - 1 : int(col) + 2].reshape(-1, 3).astype(int)
+    assert np.abs(patch - want).sum(axis=1).min() <= 6
+    env.close()
+    with pytest.raises(ValueError, match="render_mode"):
+        tracking.parallel_env(render_mode="video")

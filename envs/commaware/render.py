@@ -2,7 +2,8 @@
 
 One figure, four panels over the workspace:
 
-1. the true SNR [dB] with the threshold contour (the connected region), the robot's trajectory,
+1. the true SNR [dB] with the threshold contour (the connected region), the robot's trajectory (a team's
+   state, with ``trajectories``: every robot's, robot k > 0 in its own colour),
    the base station, the true target and the base station's estimate with its 2-sigma
    covariance ellipse;
 2. the predicted SNR [dB] (Eq. 7) with the predicted threshold contour and the measurements;
@@ -37,6 +38,8 @@ DPI = 80
 #: pixels and no frame pays for ``tight_layout``; room for the titles, tick labels and colour bars.
 LAYOUT = {"left": 0.06, "right": 0.925, "bottom": 0.045, "top": 0.915, "wspace": 0.32, "hspace": 0.2}
 
+#: Path and marker colours of a team's robots 1, 2, ... (robot 0 is drawn as a single robot): Okabe-Ito.
+_TEAM_COLORS = ("#E69F00", "#56B4E9", "#009E73", "#CC79A7", "#0072B2", "#D55E00", "#F0E442")
 _TITLES = ("true SNR [dB]", "predicted SNR [dB]", "prediction std [dB]", "connection probability")
 _CMAPS = ("viridis", "viridis", "magma", "RdYlGn")
 
@@ -116,7 +119,8 @@ class Renderer:
     @staticmethod
     def _structure_of(s: dict[str, Any]) -> tuple[Any, ...]:
         maps = tuple(np.shape(s[k]) for k in ("truth_snr_db", "mean_db", "std_db", "p_connect"))
-        return (maps, tuple(s["x"]), tuple(s["y"]), tuple(map(tuple, s["obstacles"])), tuple(s["base_station"]))
+        robots = len(s["trajectories"]) if "trajectories" in s else 1
+        return (maps, tuple(s["x"]), tuple(s["y"]), tuple(map(tuple, s["obstacles"])), tuple(s["base_station"]), robots)
 
     def _build(self, s: dict[str, Any]) -> None:
         """Creates every artist for the state's workspace, obstacles, base station and map shapes."""
@@ -159,15 +163,21 @@ class Renderer:
             elif i == 1:
                 (self._mean_contour,) = ax.plot([], [], "-", color="w", linewidth=1.0, animated=anim)
                 dyn.append(self._mean_contour)
-            (traj,) = ax.plot([], [], "-", color="w" if i < 2 else "c", linewidth=1.0, animated=anim)
-            (start,) = ax.plot([], [], "o", mfc="none", mec="w", markersize=6, animated=anim)
-            (robot,) = ax.plot([], [], "o", color="r", markersize=6, animated=anim)
+            trajs, starts, robots = [], [], []
+            for k in range(self._structure_of(s)[-1]):  # robot k > 0 of a team: its own colour
+                line = ("w" if i < 2 else "c") if k == 0 else _TEAM_COLORS[(k - 1) % len(_TEAM_COLORS)]
+                (traj,) = ax.plot([], [], "-", color=line, linewidth=1.0, animated=anim)
+                (start,) = ax.plot([], [], "o", mfc="none", mec="w" if k == 0 else line, markersize=6, animated=anim)
+                (robot,) = ax.plot([], [], "o", color="r" if k == 0 else line, markersize=6, animated=anim)
+                trajs.append(traj)
+                starts.append(start)
+                robots.append(robot)
             (bs,) = ax.plot(*s["base_station"], "^", color="orange", markersize=9, clip_on=False, animated=anim)
             (target,) = ax.plot([], [], "s", color="m", markersize=6, animated=anim, visible=False)
-            dyn += [traj, start, robot, bs, target]
-            self._trajs.append(traj)
-            self._starts.append(start)
-            self._robots.append(robot)
+            dyn += [trajs[0], starts[0], robots[0], bs, target, *trajs[1:], *starts[1:], *robots[1:]]
+            self._trajs.append(trajs)
+            self._starts.append(starts)
+            self._robots.append(robots)
             self._targets.append(target)
             if i == 1:
                 (self._meas,) = ax.plot([], [], ".", color="k", markersize=2, animated=anim)
@@ -213,7 +223,7 @@ class Renderer:
         self._images[2].set_data(s["std_db"])
         self._images[3].set_data(s["p_connect"])
         self._mean_contour.set_data(*_contour_xy(np.asarray(s["mean_db"]), s["x"], s["y"], s["threshold_db"]).T)
-        traj = np.asarray(s["trajectory"])
+        trajs = np.asarray(s["trajectories"]) if "trajectories" in s else np.asarray(s["trajectory"])[None]
         has_target = bool(s["has_target"])
         if has_target:
             mean, cov = np.asarray(s["target_estimate"]), np.asarray(s["target_cov"])
@@ -221,9 +231,10 @@ class Renderer:
             angle = float(np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1])))
             w, h = 4.0 * np.sqrt(np.maximum(vals[::-1], 0.0))  # 2-sigma ellipse
         for i in range(4):
-            self._trajs[i].set_data(traj[:, 0], traj[:, 1])
-            self._starts[i].set_data(traj[:1, 0], traj[:1, 1])
-            self._robots[i].set_data(traj[-1:, 0], traj[-1:, 1])
+            for traj, line, start, robot in zip(trajs, self._trajs[i], self._starts[i], self._robots[i], strict=True):
+                line.set_data(traj[:, 0], traj[:, 1])
+                start.set_data(traj[:1, 0], traj[:1, 1])
+                robot.set_data(traj[-1:, 0], traj[-1:, 1])
             self._targets[i].set_visible(has_target)
             self._ellipses[i].set_visible(has_target)
             if has_target:

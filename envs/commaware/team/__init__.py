@@ -24,6 +24,9 @@ reach the station, a robot plans on the station's belief plus its own undelivere
   ``infos[agent]["term"]`` is the robot's own term, ``infos[agent]["team"]`` the station's diagnostics
   (``trace_p``, ``anmse``, ``n_measurements``, ``n_received``); the rest of ``infos[agent]`` is the
   single-robot info of that robot.
+- **Rendering**: ``render_mode="rgb_array"`` (a uint8 (H, W, 3) frame of constant size per ``render()``, for
+  video recorders) or ``"human"``: the single-robot panels (:mod:`commaware.render`) of the station's belief, with
+  every robot's path.
 - **Seeding**: ``reset(seed=s)`` seeds a numpy generator that gives the u64 of each episode (as the
   Gymnasium envs).
 """
@@ -34,12 +37,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
+from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from commaware import _core
-from commaware.envs import action_space
+from commaware.envs import RENDER_FPS, action_space
 
 __all__ = ["TASKS", "TeamEnv", "env", "parallel_env"]
 
@@ -47,11 +50,16 @@ __all__ = ["TASKS", "TeamEnv", "env", "parallel_env"]
 TASKS = {"target_tracking": "team_tracking", "channel_learning": "team_learning", "comm_aware": "team_tracking"}
 
 
-class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any]):
+class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
     """A team of robots (module docs); ``TeamEnv(task, preset, max_cycles, **overrides)``, the overrides the keys
     of ``Scenario`` plus ``n_robots`` and ``robot_starts``."""
 
-    metadata: ClassVar[dict[str, Any]] = {"name": "commaware_team_v0", "render_modes": [], "is_parallelizable": True}
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "commaware_team_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": RENDER_FPS,
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -61,17 +69,19 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any]):
         render_mode: str | None = None,
         **overrides: Any,
     ):
+        EzPickle.__init__(self, task, scenario, max_cycles, render_mode, **overrides)  # pickled by its arguments
         if task not in TASKS:
             raise ValueError(f"invalid task: {task!r}, expected one of {sorted(TASKS)}")
         if "task" in overrides:
             raise ValueError("invalid task: a keyword of the environment, not an override")
-        if render_mode is not None:
-            raise ValueError(f"invalid render_mode: {render_mode!r}, the team environments do not render yet")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"invalid render_mode: {render_mode!r}, expected one of {self.metadata['render_modes']}")
         if max_cycles is not None:
             if "max_episode_steps" in overrides:
                 raise ValueError("invalid max_cycles: give max_cycles or max_episode_steps, not both")
             overrides["max_episode_steps"] = max_cycles
-        self.render_mode = None
+        self.render_mode = render_mode
+        self._renderer: Any = None
         self._team = _core.Team(TASKS[task] if scenario is None else scenario, task=task, **overrides)
         self.task = task
         self.max_cycles = int(self._team.to_dict()["max_episode_steps"])
@@ -107,6 +117,8 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any]):
         obs, infos, team = self._team.reset(int(self._np_random.integers(0, 2**63)))
         self.agents = list(self.possible_agents)
         infos_by_agent = {a: {**i, "term": 0.0, "team": team} for a, i in zip(self.agents, infos, strict=True)}
+        if self.render_mode == "human":
+            self.render()
         return self._per_agent(obs), infos_by_agent
 
     def step(
@@ -133,6 +145,8 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any]):
         )
         if truncated:
             self.agents = []
+        if self.render_mode == "human":
+            self.render()
         return out
 
     def _per_agent(self, obs: list[dict[str, np.ndarray]]) -> dict[str, dict[str, np.ndarray]]:
@@ -144,11 +158,26 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any]):
         a = self._team.planner_actions(team, objective, **kwargs)
         return {x: (int(a[i]) if self._discrete else a[i]) for i, x in enumerate(self.possible_agents)}
 
-    def render(self) -> None:
-        return None
+    def render(self) -> np.ndarray | None:
+        """The frame of the station's belief with every robot's path (``commaware.render``: the single-robot
+        panels; robot k > 0 in its own colour): uint8 (H, W, 3) for ``rgb_array`` (for a video recorder), ``None``
+        (a window) for ``human``."""
+        if self.render_mode is None:
+            return None
+        from commaware.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.render_mode, self.metadata["render_fps"])
+        return self._renderer.draw(self.render_state())
+
+    def render_state(self) -> dict[str, Any]:
+        """``Team.render_state()``: the truth, the station's belief and filter, ``trajectories`` (N, t + 1, 2) [m]."""
+        return self._team.render_state()
 
     def close(self) -> None:
-        pass
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
 
 def parallel_env(**kwargs: Any) -> TeamEnv:

@@ -7,8 +7,8 @@
 #![allow(dead_code)] // converters are shared by all binding files; not each is used yet
 
 use commaware_core::geometry::Point;
-use numpy::ndarray::{Array1, Array2};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
 use pyo3::prelude::*;
 
 use crate::error::invalid;
@@ -76,6 +76,13 @@ pub fn to_py2(py: Python<'_>, v: Vec<f64>, rows: usize, cols: usize) -> Bound<'_
 /// Points as a new `(k, 2)` numpy array.
 pub fn points_to_py<'py>(py: Python<'py>, pts: &[Point]) -> Bound<'py, PyArray2<f64>> {
     to_py2(py, pts.iter().flat_map(|p| [p[0], p[1]]).collect(), pts.len(), 2)
+}
+
+/// Equal-length point sequences as a new `(n, k, 2)` numpy array (every robot's trajectory).
+pub fn paths_to_py<'py>(py: Python<'py>, paths: &[&[Point]]) -> Bound<'py, PyArray3<f64>> {
+    let k = paths.first().map_or(0, |p| p.len());
+    let flat = paths.iter().flat_map(|p| p.iter().flat_map(|q| [q[0], q[1]])).collect();
+    Array3::from_shape_vec((paths.len(), k, 2), flat).expect("paths_to_py: paths of equal length").into_pyarray(py)
 }
 
 /// A `seed` argument: a Python int in [0, 2^64) (numpy integers too). Anything else raises

@@ -2,8 +2,8 @@
 
 use commaware_core::planning::HorizonConfig;
 use commaware_core::sim::{
-    Action, ActionType, BASE_PRESET, BatchSim, Info, LawnmowerPolicy, N_MAPS, Observation, PRESETS, Scenario, Sim,
-    TARGET_LEN, Task, Value,
+    Action, ActionType, BASE_PRESET, BatchSim, Info, LawnmowerPolicy, N_MAPS, Observation, PRESETS, RenderState,
+    Scenario, Sim, TARGET_LEN, Task, Value,
 };
 use numpy::{
     PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
@@ -362,8 +362,11 @@ fn action_to_py(py: Python<'_>, a: Action) -> PyResult<Bound<'_, PyAny>> {
 }
 
 fn render_dict<'py>(py: Python<'py>, sim: &Sim) -> PyResult<Bound<'py, PyDict>> {
-    let r = core(sim.render_state())?;
-    let s = sim.scenario();
+    render_state_dict(py, core(sim.render_state())?, sim.scenario())
+}
+
+/// The dict of `render_state()` (`Sim`'s, `Team`'s).
+pub(crate) fn render_state_dict<'py>(py: Python<'py>, r: RenderState, s: &Scenario) -> PyResult<Bound<'py, PyDict>> {
     let ws = &r.truth_workspace;
     let (h, w) = r.map_shape;
     let d = PyDict::new(py);

@@ -8,8 +8,8 @@ use pyo3::types::{PyDict, PyList};
 use crate::convert;
 use crate::error::{Named, core, exclusive, shared};
 use crate::sim::{
-    ObsShapes, PyScenario, actions, actions_to_py, f32_array, from_value, horizon_config, info_dict, obs_dict, shapes,
-    to_value,
+    ObsShapes, PyScenario, actions, actions_to_py, f32_array, from_value, horizon_config, info_dict, obs_dict,
+    render_state_dict, shapes, to_value,
 };
 
 fn team_scenario_from(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<TeamScenario> {
@@ -194,6 +194,18 @@ impl PyTeam {
     fn target<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
         let p = core(shared(slf)?.inner.target())?;
         Ok(convert::to_py1(slf.py(), p.to_vec()).into_any())
+    }
+
+    /// The state for rendering: `Sim.render_state()`'s keys from the station's belief (`trajectory`
+    /// robot 0's) plus `trajectories`, every robot's positions q_i(0..t), shape (N, t + 1, 2) [m].
+    fn render_state<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let this = shared(slf)?;
+        let inner = &this.inner;
+        let d = render_state_dict(py, core(inner.render_state())?, &inner.scenario().scenario)?;
+        let paths = (0..inner.n_robots()).map(|i| inner.trajectory(i)).collect::<Result<Vec<_>, _>>();
+        d.set_item("trajectories", convert::paths_to_py(py, &core(paths)?))?;
+        Ok(d)
     }
 
     /// Undelivered channel measurements of robot `robot`.

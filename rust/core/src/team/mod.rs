@@ -60,7 +60,7 @@ use crate::geometry::{Point, dist};
 use crate::planning::max_info_trace;
 use crate::prediction::{ChannelPredictor, probability_above};
 use crate::rng::{Stream, robot_stream};
-use crate::sim::{Action, Info, MapStats, Observation, RewardMode, Sim, Task, check_target_finite, clip};
+use crate::sim::{Action, Info, MapStats, Observation, RenderState, RewardMode, Sim, Task, check_target_finite, clip};
 use crate::tracking::{Mat2, PacketDropKalman, sample_observation};
 
 /// One robot's observation: `Sim`'s (maps of its belief, its position, the station's target
@@ -244,6 +244,33 @@ impl Team {
             return Err(CoreError::invalid("robot", format!("must be in 0..{}, got {i}", self.n_robots())));
         }
         Ok(())
+    }
+
+    /// The state for rendering: the truth, the station's belief maps, measurements and filter
+    /// (`RenderState::trajectory` is robot 0's; every robot's is [`Team::trajectory`]).
+    pub fn render_state(&self) -> Result<RenderState> {
+        let ep = self.episode()?;
+        let s = &self.sim.scenario;
+        let (mean, var) = ep.station.belief_maps()?;
+        let p_connect = mean.iter().zip(&var).map(|(m, v)| probability_above(*m, *v, s.threshold_db)).collect();
+        Ok(RenderState {
+            truth_workspace: self.sim.truth_ws.clone(),
+            truth_snr_db: ep.truth.snr_db().to_vec(),
+            map_shape: s.map_shape,
+            std_db: var.iter().map(|v| v.sqrt()).collect(),
+            mean_db: mean,
+            p_connect,
+            trajectory: ep.robots[0].trajectory.clone(),
+            measurements: ep.station.measurements().0.to_vec(),
+            target: ep.target,
+            target_estimate: ep.kf.x(),
+            target_cov: ep.kf.p(),
+            t: ep.t,
+            predictor_theta: ep.station.theta(),
+            predictor_alpha_db2: ep.station.alpha_db2(),
+            predictor_beta_m: ep.station.beta_m(),
+            predictor_noise_var_db2: ep.station.noise_var_db2(),
+        })
     }
 
     /// The robots' positions q_i(t) [m].

@@ -282,3 +282,36 @@ fn bad_input_is_an_error_naming_it() {
     // only for errors inside the step; bad actions leave the episode as it was.
     assert!(team.step(&[a, a]).is_ok());
 }
+
+#[test]
+fn render_state_is_the_stations_and_one_robot_is_sims() {
+    let s = small("target_tracking", &[]);
+    let mut team = team_of(s.clone(), 1);
+    let mut sim = Sim::new(s.clone()).unwrap();
+    assert!(team.render_state().is_err());
+    team.reset(5).unwrap();
+    sim.reset(5).unwrap();
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..20 {
+        let a = random_action(&s, &mut rng);
+        team.step(&[a]).unwrap();
+        sim.step(a).unwrap();
+    }
+    let (r, q) = (team.render_state().unwrap(), sim.render_state().unwrap());
+    assert_eq!(
+        (&r.truth_snr_db, &r.mean_db, &r.std_db, &r.p_connect),
+        (&q.truth_snr_db, &q.mean_db, &q.std_db, &q.p_connect)
+    );
+    assert_eq!((&r.trajectory, r.target, r.target_cov, r.t), (&q.trajectory, q.target, q.target_cov, q.t));
+    // Three robots: the station's measurements (what it received), robot 0's path.
+    let mut team = team_of(s.clone(), 3);
+    team.reset(5).unwrap();
+    for _ in 0..20 {
+        let a: Vec<Action> = (0..3).map(|_| random_action(&s, &mut rng)).collect();
+        team.step(&a).unwrap();
+    }
+    let r = team.render_state().unwrap();
+    assert_eq!(r.measurements.len(), team.station().unwrap().n_measurements());
+    assert_eq!(r.trajectory, team.trajectory(0).unwrap());
+    assert_eq!((r.t, r.trajectory.len()), (20, 21));
+}
