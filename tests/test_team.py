@@ -165,3 +165,29 @@ def test_rgb_array_frames_show_every_robot_and_change_as_they_move():
     env.close()
     with pytest.raises(ValueError, match="render_mode"):
         tracking.parallel_env(render_mode="video")
+
+
+@pytest.mark.slow
+def test_shared_parameter_ppo_trains_through_supersuit_and_resumes(tmp_path):
+    """A few thousand robot steps of real SB3 PPO on SuperSuit's vector env of the team (no mocks): checkpoints
+    that load and act, the same seed the same weights, and --resume to a longer total."""
+    pytest.importorskip("supersuit")
+    import torch
+
+    from baselines import team as team_eval
+    from train import team as team_train
+
+    small = {**SMALL, "max_episode_steps": 40, "robot_starts": None}
+    kw = {"preset": "team_tracking", "n_teams": 2, "checkpoint_freq": 1024, "overrides": small, "log": lambda s: None}
+    summary = team_train.train(tmp_path / "a", 2048, **kw)
+    assert summary["num_timesteps"] == 2048 and summary["n_robots"] == 2
+    assert sorted(int(p.name) for p in (tmp_path / "a" / "checkpoints").iterdir()) == [1024, 2048]
+    team_train.train(tmp_path / "b", 2048, **kw)
+    weights = [team_eval.TeamSB3Policy(tmp_path / r / "checkpoints" / "2048").model.policy.state_dict() for r in "ab"]
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    res = team_eval.evaluate(
+        "team_tracking", [f"team_sb3:{tmp_path / 'a' / 'checkpoints' / '2048'}"], [10_000], small, plots=False
+    )
+    assert res.records[0].n_steps == 40 and np.isfinite(res.records[0].mean_trace_p)
+    again = team_train.train(tmp_path / "a", 3072, resume=True, **kw)
+    assert again["num_timesteps"] == 3072 and again["resumes"] == 1
