@@ -9,7 +9,7 @@ PYTHON ?= python3
 export PYO3_PYTHON := $(abspath $(PY))
 export CARGO_TERM_COLOR := never
 
-.PHONY: setup setup-train build demo demo-channel final-rows lint test test-rust test-python docs bench figures clean
+.PHONY: setup setup-train build demo demo-channel final-rows team-final-rows lint test test-rust test-python docs bench figures clean
 
 # The dependency lists live once, in pyproject.toml; this prints those of the given extras.
 DEPS = $(PY) -c 'import sys, tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
@@ -70,6 +70,23 @@ final-rows: setup-train
 	$(FINAL) --env commaware/ChannelLearning-v0 --policies nonmyopic,chnl_optimal,greedy_chnl,random,lawnmower,agent \
 		--reference nonmyopic --episodes 200 --out runs/test/ChannelLearning-v0_paper_learning \
 		--record train/agents/ChannelLearning-v0_paper_learning/test.json
+
+# The test-split rows of the teams (docs/team.md): the Rust team planners, paired against N independent greedy
+# planners, and the committed team agent (train/agents/team/team_tracking). Each result file is written once.
+TEAM = $(PY) -m baselines.team --split test --no-plots
+TEAM_POLICIES = independent:tgt,independent:trace_p,sequential:trace_p
+team-final-rows: setup-train
+	$(TEAM) --preset team_tracking --policies $(TEAM_POLICIES) --reference independent:tgt --episodes 200 \
+		--out runs/team_test/team_tracking --record docs/team_results/team_tracking_test.json
+	$(TEAM) --preset team_split --policies $(TEAM_POLICIES) --reference independent:tgt --episodes 60 \
+		--out runs/team_test/team_split --record docs/team_results/team_split_test.json
+	$(TEAM) --preset team_learning --n-robots 1 --policies independent:chnl --episodes 30 \
+		--out runs/team_test/team_learning_n1 --record docs/team_results/team_learning_n1_test.json
+	$(TEAM) --preset team_learning --policies independent:chnl,sequential:chnl --reference independent:chnl \
+		--episodes 30 --reach runs/team_test/team_learning_n1 --out runs/team_test/team_learning \
+		--record docs/team_results/team_learning_test.json
+	$(TEAM) --preset team_tracking --policies independent:tgt,agent --reference independent:tgt --episodes 200 \
+		--out runs/team_test/team_tracking_agent --record train/agents/team/team_tracking/test.json
 
 # The channel-prediction demo (fit, predict, demo.png).
 demo-channel: setup

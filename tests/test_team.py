@@ -172,6 +172,8 @@ def test_shared_parameter_ppo_trains_through_supersuit_and_resumes(tmp_path):
     """A few thousand robot steps of real SB3 PPO on SuperSuit's vector env of the team (no mocks): checkpoints
     that load and act, the same seed the same weights, and --resume to a longer total."""
     pytest.importorskip("supersuit")
+    import json
+
     import torch
 
     from baselines import team as team_eval
@@ -191,3 +193,7 @@ def test_shared_parameter_ppo_trains_through_supersuit_and_resumes(tmp_path):
     assert res.records[0].n_steps == 40 and np.isfinite(res.records[0].mean_trace_p)
     again = team_train.train(tmp_path / "a", 3072, resume=True, **kw)
     assert again["num_timesteps"] == 3072 and again["resumes"] == 1
+    dest = team_train.export(tmp_path / "a" / "checkpoints" / "3072", "team_tracking", tmp_path / "agents", "cmd")
+    agent = json.loads((dest / "agent.json").read_text())
+    assert (agent["num_timesteps"], agent["export_command"], agent["n_robots"]) == (3072, "cmd", 2)
+    assert (dest / "model.zip").read_bytes() == (tmp_path / "a" / "checkpoints" / "3072" / "model.zip").read_bytes()
