@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from baselines.backends import BACKENDS, Backend, LocalBackend, MissingExtraError, make_backend, run_jobs
+from baselines.leaf_value import value_path
 from baselines.policies import PolicySpec, parse_policy, parse_value, resolve_agent, split_policy_list
 from baselines.results import write_csv, write_figure, write_json
 from baselines.runner import (
@@ -785,16 +786,19 @@ def agent_files(paths: Mapping[str, str | Path]) -> dict[str, dict[str, str]]:
 
 
 def _agents(config: Mapping[str, Any]) -> dict[str, dict[str, str]]:
-    """policy label -> the checkpoint it loads (:func:`agent_files`)."""
+    """policy label -> the checkpoint (or leaf-value file) it loads (:func:`agent_files`)."""
     paths = {}
     for env_id in config["envs"]:
         for sc in config["scenarios"]:
             for pol in config["policies"]:
                 spec = parse_policy({"name": pol["name"], **pol["options"], "label": pol["label"]})
                 spec = resolve_agent(spec, env_id, sc["preset"] or default_preset(env_id))
-                if spec.name != "sb3":
+                if spec.name == "nonmyopic" and spec.options.get("value") is not None:
+                    path = value_path(spec.options["value"])  # a learned leaf value: its value.json
+                elif spec.name != "sb3":
                     continue
-                path = Path(str(spec.options["path"]))
+                else:
+                    path = Path(str(spec.options["path"]))
                 key = pol["label"] if pol["name"] != "agent" else f"{pol['label']} ({path.parent.name})"
                 paths[key] = path
     return agent_files(paths)

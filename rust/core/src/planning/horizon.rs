@@ -13,7 +13,8 @@
 //! tie-breaking; `H = 1` is the greedy planner ([`plan`]).
 
 use super::greedy::{Plan, PlannerConfig, candidate_controls, heading, plan, polar, step};
-use super::objectives::{Evaluator, Objective, PlanContext};
+use super::objectives::{Evaluator, Objective, PlanContext, max_info_trace};
+use super::value::{Leaf, LeafContext, expected_info_step, leaf_features};
 use crate::error::{CoreError, Result, check_all_finite};
 use crate::geometry::{Point, Workspace};
 use crate::prediction::{ChannelPredictor, PathFactor, PointBelief};
@@ -76,6 +77,10 @@ struct PathNode {
     value: f64,
     /// J_chnl only: the factor of the path's belief points (indices into [`BeliefTable`]).
     factor: PathFactor,
+    /// Its belief point's index in the [`BeliefTable`] (`usize::MAX` at the root).
+    cell: usize,
+    /// With a [`LeafContext`] only: the expected information J_h along the path [m^-2].
+    info: [[f64; 2]; 2],
 }
 
 /// A one-step extension of a beam path, in expansion order.
@@ -204,6 +209,57 @@ pub fn plan_horizon(
     if hz.horizon == 1 {
         return plan(ctx, objective, &cfg);
     }
+    Ok(search(ctx, objective, &cfg, &hz, None)?.0)
+}
+
+/// [`plan_horizon`] that also returns its final paths ([`Leaf`], in beam order) with their
+/// leaf features ([`super::value`]) and the index of the chosen one, and, with `leaf.value`,
+/// ranks them by objective + V(leaf):
+/// the plan's control is the first control of the best `score` (ties: the better beam rank),
+/// `Plan::value` that path's summed objective. The beam itself (every step's selection) is
+/// that of [`plan_horizon`]; with `leaf.value = None` the plan is [`plan_horizon`]'s bit for
+/// bit. Needs `horizon >= 2` and an objective with a target (`tgt`, `tot`, `unaware`).
+pub fn plan_horizon_leaves(
+    ctx: &PlanContext<'_>,
+    objective: Objective,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+    leaf: &LeafContext<'_>,
+) -> Result<(Plan, Vec<Leaf>, usize)> {
+    let cfg = cfg.validated()?;
+    let hz = hz.validated()?;
+    if hz.horizon < 2 {
+        return Err(CoreError::invalid("value", format!("a leaf value needs horizon >= 2, got {}", hz.horizon)));
+    }
+    if !objective.needs_target() {
+        return Err(CoreError::invalid(
+            "value",
+            format!("a leaf value needs an objective with a target (tgt, tot, unaware), got {:?}", objective.name()),
+        ));
+    }
+    for (name, m) in
+        [("target_cov", leaf.target_cov), ("target_info", leaf.target_info), ("process_cov", leaf.process_cov)]
+    {
+        check_all_finite(name, &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
+    }
+    let (plan, leaves) = search(ctx, objective, &cfg, &hz, Some(leaf))?;
+    let (leaves, chosen) = leaves.expect("a leaf context gives leaves");
+    Ok((plan, leaves, chosen))
+}
+
+/// The final paths and the index of the chosen one.
+type Leaves = (Vec<Leaf>, usize);
+
+/// The beam search of [`plan_horizon`] (validated `cfg`, `hz`, horizon >= 2), with the final
+/// paths' leaves when `leaf` is given.
+fn search(
+    ctx: &PlanContext<'_>,
+    objective: Objective,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+    leaf: Option<&LeafContext<'_>>,
+) -> Result<(Plan, Option<Leaves>)> {
+    let (cfg, hz) = (*cfg, *hz);
     if objective == Objective::ChnlOptimal {
         return Err(CoreError::invalid(
             "objective",
@@ -225,11 +281,20 @@ pub fn plan_horizon(
     let mut later_controls = vec![[0.0, 0.0]];
     later_controls.extend((0..cfg.n_headings).map(|j| polar(cfg.u_max_m, heading(j, cfg.n_headings))));
     let needs_belief = objective != Objective::Unaware;
+    let fetch = needs_belief || leaf.is_some();
     let wants_chnl = matches!(objective, Objective::Chnl | Objective::Tot { .. });
 
     let predictor = ctx.predictor;
     let mut table = BeliefTable::new(ctx);
-    let mut beam = vec![PathNode { pos: ctx.robot, first: usize::MAX, value: 0.0, factor: PathFactor::default() }];
+    let root_info = leaf.map_or([[0.0; 2]; 2], |l| l.target_info);
+    let mut beam = vec![PathNode {
+        pos: ctx.robot,
+        first: usize::MAX,
+        value: 0.0,
+        factor: PathFactor::default(),
+        cell: usize::MAX,
+        info: root_info,
+    }];
     let mut children: Vec<Child> = Vec::new();
     let mut solved: Vec<f64> = Vec::new();
     // Per table index: the best child ending there in this step (usize::MAX: none yet).
@@ -254,7 +319,7 @@ pub fn plan_horizon(
                 ctx.robot
             )));
         }
-        if needs_belief {
+        if fetch {
             table.fetch(&ev, predictor)?;
         }
         solved.clear();
@@ -323,13 +388,56 @@ pub fn plan_horizon(
                     predictor.extend_path_factor(&mut factor, child.cell, &table.beliefs[child.cell], c, child.sum_sq);
                 }
                 let first = if h == 0 { child.control } else { parent.first };
-                PathNode { pos: child.pos, first, value: child.value, factor }
+                let info = match leaf {
+                    Some(_) => expected_info_step(
+                        &a,
+                        &leaf.map_or([[0.0; 2]; 2], |l| l.process_cov),
+                        &parent.info,
+                        table.p_connected[child.cell],
+                        &ctx.sensing.noise_info(child.pos, *target),
+                    ),
+                    None => parent.info,
+                };
+                PathNode { pos: child.pos, first, value: child.value, factor, cell: child.cell, info }
             })
             .collect();
     }
-    let best = &beam[0];
-    let u = first_controls[best.first];
-    Ok(Plan { u, next: step(ctx.robot, u), value: best.value, candidate: best.first, evaluations })
+    let Some(leaf) = leaf else {
+        let best = &beam[0];
+        let u = first_controls[best.first];
+        return Ok((Plan { u, next: step(ctx.robot, u), value: best.value, candidate: best.first, evaluations }, None));
+    };
+    let tr_max = max_info_trace(ctx.sensing);
+    let x = targets[hz.horizon - 1];
+    let mut leaves = Vec::with_capacity(beam.len());
+    for node in &beam {
+        let b = &table.beliefs[node.cell];
+        let sensing = ctx.sensing.info_trace(node.pos, x) / tr_max;
+        let features = leaf_features(
+            leaf,
+            hz.horizon,
+            node.pos,
+            x,
+            table.p_connected[node.cell],
+            b.mean_db,
+            b.var_db2,
+            sensing,
+            &node.info,
+        );
+        let score = match leaf.value {
+            Some(v) => node.value + v.eval(&features),
+            None => node.value,
+        };
+        if !score.is_finite() {
+            return Err(CoreError::InvalidState(format!("the leaf value is not finite at {:?}: {score}", node.pos)));
+        }
+        leaves.push(Leaf { first: node.first, u: first_controls[node.first], value: node.value, features, score });
+    }
+    // The best score; ties: the better beam rank (the first).
+    let best = (1..leaves.len()).fold(0, |b, i| if leaves[i].score > leaves[b].score { i } else { b });
+    let l = &leaves[best];
+    let plan = Plan { u: l.u, next: step(ctx.robot, l.u), value: l.value, candidate: l.first, evaluations };
+    Ok((plan, Some((leaves, best))))
 }
 
 #[cfg(test)]
@@ -343,6 +451,11 @@ mod tests {
     use crate::prediction::{ChannelPredictor, PredictorConfig};
     use crate::tracking::{Mat2, SensingModel};
     use approx::assert_relative_eq;
+
+    fn inv(m: Mat2) -> Mat2 {
+        let d = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        [[m[1][1] / d, -m[0][1] / d], [-m[1][0] / d, m[0][0] / d]]
+    }
 
     /// Every path of `h` steps over the horizon planner's moves (first: `cfg`'s candidates,
     /// then stay + the outer ring), as (first control index, positions).
@@ -490,5 +603,136 @@ mod tests {
             }
         }
         assert!(compared > 250, "{compared}");
+    }
+
+    #[test]
+    fn the_leaves_without_a_value_are_the_search_and_a_constant_changes_nothing() {
+        use crate::planning::value::{LeafContext, LeafValue, N_LEAF_FEATURES};
+        use crate::tracking::PacketDropKalman;
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(false, 60);
+        let constant = LeafValue::constant(123.25).unwrap();
+        // V = 10 * robot_x: the chosen leaf is the final path ending furthest east.
+        let mut w = vec![0.0; N_LEAF_FEATURES];
+        w[4] = 10.0;
+        let east = LeafValue::new(
+            vec![(w, 1, N_LEAF_FEATURES, vec![0.0])],
+            vec![0.0; N_LEAF_FEATURES],
+            vec![1.0; N_LEAF_FEATURES],
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        let mut compared = 0;
+        for robot in [[24.0, 22.0], [9.5, 12.0], [31.5, 31.0]] {
+            let mut c = ctx(&ws, &p, &s, robot, Some([27.0, 25.0]));
+            c.cells = Some(&ws);
+            c.target_a = Some([[0.9, -0.2], [0.25, 0.95]]);
+            for obj in [Objective::Tgt, Objective::Tot { gamma: 0.4 }, Objective::Unaware] {
+                for (h, b) in [(2, 4), (6, 16), (12, 16)] {
+                    let hz = HorizonConfig { horizon: h, beam_width: b };
+                    let mut leaf = LeafContext {
+                        value: None,
+                        target_cov: [[1.5, 0.2], [0.2, 0.9]],
+                        target_info: [[0.7, -0.15], [-0.15, 1.2]],
+                        process_cov: [[0.1, 0.0], [0.0, 0.1]],
+                        t: 20,
+                        max_steps: 200,
+                    };
+                    let plain = plan_horizon(&c, obj, &PlannerConfig::DEFAULT, &hz).unwrap();
+                    let (none, leaves, chosen) =
+                        plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+                    assert_eq!(
+                        (none.u, none.candidate, none.evaluations),
+                        (plain.u, plain.candidate, plain.evaluations)
+                    );
+                    assert_eq!(none.value.to_bits(), plain.value.to_bits());
+                    assert_eq!(chosen, 0);
+                    assert!(leaves.windows(2).all(|w| w[0].value >= w[1].value), "beam order");
+                    assert!(leaves.iter().all(|l| l.score == l.value));
+                    leaf.value = Some(&constant);
+                    let (same, _, chosen) = plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+                    assert_eq!((same, chosen), (none, 0));
+                    leaf.value = Some(&east);
+                    let (moved, leaves, chosen) =
+                        plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+                    let far = leaves.iter().map(|l| l.features[4]).fold(f64::NEG_INFINITY, f64::max);
+                    assert_eq!(leaves[chosen].features[4], far);
+                    assert_eq!(moved.u, leaves[chosen].u);
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 27);
+        // The features of H = 2 leaves from independent code: the filter's own expected
+        // information (Eq. 16-18) twice, the predictor's P(connected) at the cell centres.
+        let (robot, x1) = ([24.0, 22.0], [27.0, 25.0]);
+        let a: Mat2 = [[0.9, -0.2], [0.25, 0.95]];
+        let theta: Mat2 = [[0.1, 0.02], [0.02, 0.15]];
+        let pcov: Mat2 = [[1.5, 0.2], [0.2, 0.9]];
+        let kf = PacketDropKalman::new(a, theta, [26.0, 24.0], pcov).unwrap();
+        let mut c = ctx(&ws, &p, &s, robot, Some(x1));
+        c.cells = Some(&ws);
+        c.target_a = Some(a);
+        let leaf = LeafContext {
+            value: None,
+            target_cov: kf.p(),
+            target_info: kf.information(),
+            process_cov: theta,
+            t: 190,
+            max_steps: 200,
+        };
+        let hz = HorizonConfig { horizon: 2, beam_width: 8 };
+        let (_, leaves, _) = plan_horizon_leaves(&c, Objective::Tgt, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap();
+        assert_eq!(leaves.len(), 8);
+        let centre = |q: Point| ws.cell_center(ws.cell_of(q).unwrap());
+        let x2 = [a[0][0] * x1[0] + a[0][1] * x1[1], a[1][0] * x1[0] + a[1][1] * x1[1]];
+        for l in &leaves {
+            let f = l.features;
+            let (q1, q2) = (step(robot, l.u), [f[4], f[5]]);
+            let p1 = p.connection_probability(centre(q1), -55.0).unwrap();
+            let p2 = p.connection_probability(centre(q2), -55.0).unwrap();
+            let mut k1 = kf.clone();
+            let j1 = kf.expected_information(s.noise_cov(q1, x1), p1).unwrap();
+            k1 = PacketDropKalman::from_state(a, theta, k1.x(), inv(j1), j1).unwrap();
+            let j2 = k1.expected_information(s.noise_cov(q2, x2), p2).unwrap();
+            let tr = inv(j2)[0][0] + inv(j2)[1][1];
+            let (mean, var) = p.predict(centre(q2)).unwrap();
+            let want = [
+                8.0 / 200.0,
+                p2,
+                mean,
+                var.sqrt(),
+                q2[0],
+                q2[1],
+                x2[0] - q2[0],
+                x2[1] - q2[1],
+                (x2[0] - q2[0]).hypot(x2[1] - q2[1]),
+                s.info_trace(q2, x2) / max_info_trace(&s),
+                tr,
+                1.5,
+                0.9,
+                0.2,
+            ];
+            for (i, (g, w)) in f.iter().zip(&want).enumerate() {
+                assert_relative_eq!(*g, *w, max_relative = 1e-9, epsilon = 1e-12);
+                assert!(g.is_finite(), "feature {i}");
+            }
+        }
+        let c = ctx(&ws, &p, &s, [24.0, 22.0], Some([27.0, 25.0]));
+        let leaf = LeafContext {
+            value: None,
+            target_cov: [[1.0, 0.0], [0.0, 1.0]],
+            target_info: [[1.0, 0.0], [0.0, 1.0]],
+            process_cov: [[0.1, 0.0], [0.0, 0.1]],
+            t: 0,
+            max_steps: 10,
+        };
+        for (obj, h) in [(Objective::Tgt, 1), (Objective::Chnl, 4)] {
+            let hz = HorizonConfig { horizon: h, beam_width: 4 };
+            let e = plan_horizon_leaves(&c, obj, &PlannerConfig::DEFAULT, &hz, &leaf).unwrap_err();
+            assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "value"), "{e}");
+        }
     }
 }
