@@ -7,6 +7,10 @@ from those files, never typed. Without arguments it reads every ``train/agents/*
 Columns: the group's headline metric (tr P, or the final ANMSE without a target) as mean [95 % CI], rliable's IQM
 [95 % CI], the packet delivery ratio, the mean return, the paired difference to the reference [95 % CI] with the
 CI's half-width relative to the reference's mean, and P(better than the reference) [95 % CI].
+
+``--scratch``: the PPO-from-scratch table of issue 19, one block per ``*_ppo`` agent's result file: its policies and
+those of its preset's residual agent's file (``nonmyopic`` is only there; the planners are deterministic and the
+seeds the same, so rows of the two files pair), each against the PPO agent on the same seeds.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["agents", "combined", "main", "markdown"]
+__all__ = ["agents", "combined", "main", "markdown", "scratch"]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -137,12 +141,103 @@ def agents(records: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines).replace("%", " %").replace("  %", " %")
 
 
+#: The baselines of the PPO-from-scratch table, in its order (those a result file has).
+SCRATCH_POLICIES = ("random", "unaware", "greedy_tgt", "greedy_tot", "greedy_chnl", "nonmyopic")
+
+
+def _trained(folder: str) -> str:
+    """Steps and CPU (else wall) minutes of a committed agent, from its agent.json and train_summary.json."""
+    here = ROOT / "train" / "agents" / folder
+    if not ((here / "agent.json").is_file() and (here / "train_summary.json").is_file()):
+        return "-"
+    steps = json.loads((here / "agent.json").read_text())["num_timesteps"]
+    run = json.loads((here / "train_summary.json").read_text())
+    if "cpu_s" in run:
+        return f"{int(steps):,} steps, {run['cpu_s'] / 60:.1f} CPU-min"
+    wall = run.get("wall_s", run.get("wall_s_to_this_checkpoint", math.nan))
+    return f"{int(steps):,} steps, {wall / 60:.1f} min wall on 1 thread"
+
+
+def scratch(records: Sequence[Mapping[str, Any]], companions: Mapping[int, Mapping[str, Any]]) -> str:
+    """The PPO-from-scratch table: per ``_ppo`` record (``records``), the baselines of :data:`SCRATCH_POLICIES`
+    from it and from ``companions[i]`` (the residual agent's record of the same env, preset and seeds, or absent),
+    and the agent. Each baseline row has the paired difference PPO - baseline [95 % CI] of the headline metric and
+    of the return (the sum of the env's default reward: the goal's metric on CommAware-v0 only), and the fraction
+    of seeds on which PPO's metric is strictly lower. The commands of the files follow the table, numbered in its
+    ``file`` column."""
+    from baselines.stats import mean_ci, paired_difference
+
+    lines = [
+        "| id, preset | policy | file | metric | mean [95 % CI] | IQM | return | PPO - policy, metric "
+        "| PPO better (seeds) | PPO - policy, return |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    commands: list[str] = []
+
+    def number(record: Mapping[str, Any]) -> int:
+        if record["command"] not in commands:
+            commands.append(record["command"])
+        return commands.index(record["command"]) + 1
+
+    for i, record in enumerate(records):
+        key, per = next(iter(record["per_episode"].items()))
+        agent = next(r for r in record["summary"] if r["policy"].split(":")[0] == "agent")
+        headline = agent["headline"]
+        name = "trace_p" if headline == "mean_trace_p" else "final_anmse"
+        metric = "tr P [m^2]" if headline == "mean_trace_p" else "final ANMSE"
+        mine = per[agent["policy"]]
+        sources = [(record, r) for r in record["summary"]]
+        other = companions.get(i)
+        if other is not None:
+            theirs = other["per_episode"][key]
+            if next(iter(theirs.values()))["seed"] != mine["seed"]:
+                raise ValueError(f"{other['command']}: not the seeds of {record['command']}")
+            have = {r["policy"] for r in record["summary"]}
+            sources += [(other, r) for r in other["summary"] if r["policy"] not in have]
+        rows = {r["policy"]: (src, r) for src, r in sources}
+        env, scenario = key.split("|")
+        label = f"{env.split('/')[-1]}, `{scenario}`"
+        folder = Path(next(v["path"] for k, v in record["agents"].items() if k.startswith("agent"))).parent.name
+        for policy in [p for p in SCRATCH_POLICIES if p in rows] + [agent["policy"]]:
+            src, row = rows[policy]
+            values = src["per_episode"][key][policy]
+            cells = [label, f"`{policy}`", str(number(src)), metric, _ci(row, headline), _g(row[f"iqm_{name}"])]
+            ret = mean_ci(values["episode_return"])
+            cells.append(f"{_g(ret.mean)} [{_g(ret.low)}, {_g(ret.high)}]")
+            if policy == agent["policy"]:
+                cells[1] = f"**PPO from scratch** (`{folder}`: {_trained(folder)})"
+                cells += ["", "", ""]
+            else:
+                diff, wins = paired_difference(mine[headline], values[headline])
+                ret, _ = paired_difference(mine["episode_return"], values["episode_return"], lower_is_better=False)
+                cells += [
+                    f"{_g(diff.mean, True)} [{_g(diff.low, True)}, {_g(diff.high, True)}]",
+                    f"{wins:.0%}",
+                    f"{_g(ret.mean, True)} [{_g(ret.low, True)}, {_g(ret.high, True)}]",
+                ]
+            lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    lines += [f"{n}. `{command}`" for n, command in enumerate(commands, 1)]
+    return "\n".join(lines).replace("%", " %").replace("  %", " %")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m baselines.report", description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="*", type=Path, help="result files (default: train/agents/*/test.json)")
     parser.add_argument("--combined", action="store_true", help="one table over the files (a scenario column)")
     parser.add_argument("--agents", action="store_true", help="one row per committed agent against its reference")
+    parser.add_argument("--scratch", action="store_true", help="the PPO-from-scratch table (the *_ppo agents' files)")
     args = parser.parse_args(argv)
+    if args.scratch:
+        ppo = args.files or sorted((ROOT / "train" / "agents").glob("*_ppo/test.json"))
+        records = [json.loads(Path(path).read_text()) for path in ppo]
+        companions = {}
+        for i, path in enumerate(ppo):
+            residual = Path(path).parent.with_name(Path(path).parent.name.removesuffix("_ppo")) / "test.json"
+            if residual.is_file():
+                companions[i] = json.loads(residual.read_text())
+        print(scratch(records, companions))
+        return 0
     files = args.files or sorted((ROOT / "train" / "agents").glob("*/test.json"))
     if not files:
         print(f"{parser.prog}: error: no result files", file=sys.stderr)

@@ -213,3 +213,38 @@ def test_report_prints_the_result_files_numbers():
     tracking = [r for r in records if r["summary"][0]["headline"] == "mean_trace_p"]
     assert report.combined(tracking).count("(reference)") == len(tracking)
     assert report.agents(records).count("\n| `") == len(records)
+
+
+def test_scratch_table_pairs_the_ppo_agent_with_both_files_baselines():
+    """The PPO-from-scratch table: every baseline of the _ppo file and of its residual agent's file (nonmyopic), each
+    with PPO - baseline recomputed here (numpy on the per-episode values), and a companion on other seeds refused."""
+    from baselines import report
+
+    paths = [p for p in RESULT_FILES if p.parent.name.endswith("_ppo")]
+    assert paths
+    records = [json.loads(p.read_text()) for p in paths]
+    companions = {}
+    for i, p in enumerate(paths):
+        residual = p.parent.with_name(p.parent.name.removesuffix("_ppo")) / "test.json"
+        if residual.is_file():
+            companions[i] = json.loads(residual.read_text())
+    table = report.scratch(records, companions)
+    for i, record in enumerate(records):
+        key, per = next(iter(record["per_episode"].items()))
+        agent = next(p for p in per if p.startswith("agent"))
+        headline = record["summary"][0]["headline"]
+        pool = {**(companions[i]["per_episode"][key] if i in companions else {}), **per}
+        for policy in report.SCRATCH_POLICIES:
+            if policy not in pool:
+                continue
+            diff = float(np.mean(np.array(per[agent][headline]) - np.array(pool[policy][headline])))
+            row = next(line for line in table.splitlines() if f"`{key.split('|')[1]}` | `{policy}` |" in line)
+            assert f"| {report._g(diff, signed=True)} [" in row, (policy, row)
+        assert table.count(f"`{record['command']}`") == 1
+    if companions:
+        i, other = next(iter(companions.items()))
+        shifted = json.loads(json.dumps(other))
+        for values in next(iter(shifted["per_episode"].values())).values():
+            values["seed"] = [s + 1 for s in values["seed"]]
+        with pytest.raises(ValueError, match="not the seeds"):
+            report.scratch([records[i]], {0: shifted})

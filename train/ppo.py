@@ -440,7 +440,7 @@ def _train(
         callbacks.append(bar)
     remaining = total - int(model.num_timesteps)
     log(f"training {cfg.env_id} ({cfg.scenario or 'default'}) to {total} steps ({remaining} to go) -> {out}")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         if remaining > 0:
             model.learn(
@@ -458,7 +458,7 @@ def _train(
             venv.close()
         saved = json.loads((ckpt / "progress.json").read_text()) if (ckpt / "progress.json").is_file() else None
         raise TrainingInterrupted(ckpt if saved else None, int(saved["num_timesteps"]) if saved else 0) from None
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     checkpoint.save()
     if validation is not None and remaining > 0:
         validation.validate()
@@ -470,6 +470,7 @@ def _train(
         "num_timesteps": int(model.num_timesteps),
         "total_timesteps": total,
         "wall_s": wall,
+        "cpu_s": cpu,  # CPU time of this process (all its threads) over the same span as wall_s
         "throughput": split,
         "command": command if command is not None else " ".join(sys.argv),
         "validation": validation.history if validation is not None else [],
