@@ -149,3 +149,25 @@ def test_target_channel_marks_the_predicted_targets_cell():
     assert marker.sum() == 2
     assert marker[0, 3, 3] == 1  # on the robot's cell
     assert marker[1, 3 - 2 + 0, 3 - 2 + 3] == 1  # map (0, 3) relative to the robot's (2, 2)
+
+
+def test_curves_reads_the_validation_history_and_its_baselines(tmp_path):
+    """train.curves: the agent's curve and each baseline's level from validation.json, the metric from its keys."""
+    import json
+
+    from train.curves import curves, main
+
+    history = [
+        {"num_timesteps": 0.0, "episode_return": 10.0, "greedy_tot_episode_return": 90.0, "diff_vs_best": 80.0},
+        {"num_timesteps": 2048.0, "episode_return": 30.5, "greedy_tot_episode_return": 90.0, "diff_vs_best": 59.5},
+    ]
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "validation.json").write_text(json.dumps(history))
+    got = curves(tmp_path / "run")
+    assert got["metric"] == "episode_return" and got["steps"] == [0, 2048] and got["values"] == [10.0, 30.5]
+    assert got["baselines"] == {"greedy_tot": 90.0}
+    assert main([str(tmp_path / "run"), "--out", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
+    (tmp_path / "run" / "validation.json").write_text("[]")
+    with pytest.raises(ValueError, match="no validation"):
+        curves(tmp_path / "run")
