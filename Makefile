@@ -47,7 +47,9 @@ demo: setup-train
 # result file written beside its agent (train/agents/<name>/test.json; an existing one is kept: --record refuses).
 # Paired against the best baseline. Episodes: >= 500 (paper_tracking: 1000, its tr P is heavy-tailed), or fewer
 # where the paired CI's half-width is already <= 5 % of the reference's mean (ChannelLearning: 200). The
-# `_ppo` agents (PPO from scratch, `agent:variant=ppo`) are paired against greedy J_tot, their goal's reference.
+# `_ppo` agents (PPO from scratch, `agent:variant=ppo`) are paired against their goal's reference: greedy J_tot
+# (ChannelLearning: greedy J_chnl); `nonmyopic` is left out of their runs, its rows are the residual agent's file's
+# on the same seeds (deterministic), which `python -m baselines.report --scratch` pairs with them.
 FINAL = $(PY) -m baselines.evaluate --split test --no-plots
 TT_POLICIES = greedy_tot,greedy_tgt,unaware,random,nonmyopic
 final-rows: setup-train
@@ -60,6 +62,9 @@ final-rows: setup-train
 	$(FINAL) --env commaware/TargetTracking-v0 --scenario tracking_wall --policies $(TT_POLICIES),agent \
 		--reference nonmyopic --episodes 500 --out runs/test/TargetTracking-v0_tracking_wall \
 		--record train/agents/TargetTracking-v0_tracking_wall/test.json
+	$(FINAL) --env commaware/TargetTracking-v0 --scenario tracking_wall \
+		--policies greedy_tot,greedy_tgt,unaware,random,agent:variant=ppo --reference greedy_tot --episodes 500 --workers 1 \
+		--out runs/test/TargetTracking-v0_tracking_wall_ppo --record train/agents/TargetTracking-v0_tracking_wall_ppo/test.json
 	$(FINAL) --env commaware/TargetTracking-v0 --scenario tracking_orbit \
 		--policies $(TT_POLICIES),nonmyopic:horizon=6,beam_width=8,agent \
 		--reference nonmyopic --episodes 500 --out runs/test/TargetTracking-v0_tracking_orbit \

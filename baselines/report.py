@@ -146,16 +146,19 @@ SCRATCH_POLICIES = ("random", "unaware", "greedy_tgt", "greedy_tot", "greedy_chn
 
 
 def _trained(folder: str) -> str:
-    """Steps and CPU (else wall) minutes of a committed agent, from its agent.json and train_summary.json."""
+    """Steps and the run's CPU (else wall) minutes of a committed agent, from its agent.json and
+    train_summary.json (``cpu_s``: the training process's CPU time, validations included)."""
     here = ROOT / "train" / "agents" / folder
     if not ((here / "agent.json").is_file() and (here / "train_summary.json").is_file()):
         return "-"
-    steps = json.loads((here / "agent.json").read_text())["num_timesteps"]
+    steps = int(json.loads((here / "agent.json").read_text())["num_timesteps"])
     run = json.loads((here / "train_summary.json").read_text())
+    ran = int(run.get("num_timesteps", steps))
+    text = f"{steps:,} steps" if ran == steps else f"{steps:,} steps, the validation-best of a {ran:,}-step run"
     if "cpu_s" in run:
-        return f"{int(steps):,} steps, {run['cpu_s'] / 60:.1f} CPU-min"
+        return f"{text}; run: {run['cpu_s'] / 60:.1f} CPU-min"
     wall = run.get("wall_s", run.get("wall_s_to_this_checkpoint", math.nan))
-    return f"{int(steps):,} steps, {wall / 60:.1f} min wall on 1 thread"
+    return f"{text}; run: {wall / 60:.1f} min wall, 1 thread"
 
 
 def scratch(records: Sequence[Mapping[str, Any]], companions: Mapping[int, Mapping[str, Any]]) -> str:
