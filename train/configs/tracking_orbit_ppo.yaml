@@ -1,7 +1,7 @@
 # Plain PPO from scratch (no planner in the loop, no demonstrations) on TargetTracking-v0's hard preset
 # tracking_orbit: the reference score of a standard algorithm (issue 19). Everything as tracking_ppo.yaml (reward
 # -tr P(t+1|t+1), normalised by VecNormalize; the CNN sees the maps cropped to 33 x 33 cells around the robot,
-# MapCNN egocentric=33, the fix of train/README.md "PPO from scratch"), only the scenario differs.
+# MapCNN egocentric=33, the fix of train/README.md "PPO from scratch"), only the scenario and the length differ.
 #   python -m train.ppo --config train/configs/tracking_orbit_ppo.yaml     # -> runs/train/tracking_orbit_ppo/
 # Size: 102,400 steps with 4 validations of 100 episodes (0, 35k, 70k, 102k) took 601 s wall, 383 s CPU
 # (summary.json cpu_s), 306 s of it in the validations, on one core of the loaded 2-core machine: the helper's
