@@ -69,6 +69,9 @@ final-rows: setup-train
 		--policies $(TT_POLICIES),nonmyopic:horizon=6,beam_width=8,agent \
 		--reference nonmyopic --episodes 500 --out runs/test/TargetTracking-v0_tracking_orbit \
 		--record train/agents/TargetTracking-v0_tracking_orbit/test.json
+	$(FINAL) --env commaware/TargetTracking-v0 --scenario tracking_orbit \
+		--policies greedy_tot,greedy_tgt,unaware,random,agent:variant=ppo --reference greedy_tot --episodes 500 --workers 1 \
+		--out runs/test/TargetTracking-v0_tracking_orbit_ppo --record train/agents/TargetTracking-v0_tracking_orbit_ppo/test.json
 	$(FINAL) --env commaware/CommAware-v0 --policies $(TT_POLICIES),agent \
 		--reference greedy_tot --episodes 500 --out runs/test/CommAware-v0_paper_tracking \
 		--record train/agents/CommAware-v0_paper_tracking/test.json
