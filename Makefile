@@ -75,6 +75,9 @@ final-rows: setup-train
 	$(FINAL) --env commaware/CommAware-v0 --policies $(TT_POLICIES),agent \
 		--reference greedy_tot --episodes 500 --out runs/test/CommAware-v0_paper_tracking \
 		--record train/agents/CommAware-v0_paper_tracking/test.json
+	$(FINAL) --env commaware/CommAware-v0 --policies greedy_tot,greedy_tgt,unaware,random,agent:variant=ppo \
+		--reference greedy_tot --episodes 500 --workers 1 --out runs/test/CommAware-v0_paper_tracking_ppo \
+		--record train/agents/CommAware-v0_paper_tracking_ppo/test.json
 	$(FINAL) --env commaware/ChannelLearning-v0 --policies nonmyopic,chnl_optimal,greedy_chnl,random,lawnmower,agent \
 		--reference nonmyopic --episodes 200 --out runs/test/ChannelLearning-v0_paper_learning \
 		--record train/agents/ChannelLearning-v0_paper_learning/test.json
