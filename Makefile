@@ -81,6 +81,9 @@ final-rows: setup-train
 	$(FINAL) --env commaware/ChannelLearning-v0 --policies nonmyopic,chnl_optimal,greedy_chnl,random,lawnmower,agent \
 		--reference nonmyopic --episodes 200 --out runs/test/ChannelLearning-v0_paper_learning \
 		--record train/agents/ChannelLearning-v0_paper_learning/test.json
+	$(FINAL) --env commaware/ChannelLearning-v0 --policies greedy_chnl,random,agent:variant=ppo \
+		--reference greedy_chnl --episodes 200 --workers 1 --out runs/test/ChannelLearning-v0_paper_learning_ppo \
+		--record train/agents/ChannelLearning-v0_paper_learning_ppo/test.json
 
 # The channel-prediction demo (fit, predict, demo.png).
 demo-channel: setup

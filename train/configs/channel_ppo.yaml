@@ -10,9 +10,9 @@
 #   python -m train.ppo --config train/configs/channel_ppo.yaml            # -> runs/train/channel_ppo/
 # Size: 49,152 steps with 4 validations of 100 episodes (0, 16k, 33k, 49k) took 576 s wall, 397 s CPU
 # (summary.json cpu_s), 233 s of it in the validations, on one core of the loaded 2-core machine (81 steps/s: the
-# 63 x 63 crop makes the update about 2x tracking_ppo.yaml's): shortened to fit the helper's time box, not a
-# converged run (validation final ANMSE 4.39e-4 -> 4.19e-4 -> 4.02e-4 -> 3.80e-4, still falling; random 4.22e-4,
-# greedy J_chnl 3.45e-4 on the same seeds).
+# 63 x 63 crop makes the update 6.4 ms per step against tracking_wall_ppo.yaml's 1.9): shortened to fit the
+# helper's time box, not a converged run (validation final ANMSE 4.39e-4 -> 4.19e-4 -> 4.02e-4 -> 3.80e-4, still
+# falling; random 4.22e-4, greedy J_chnl 3.45e-4 on the same seeds).
 commaware/ChannelLearning-v0:
   n_envs: 8
   n_timesteps: 49152
