@@ -1,0 +1,38 @@
+# Plain PPO from scratch (no planner in the loop, no demonstrations) on ChannelLearning-v0 (paper_learning): the
+# reference score of a standard algorithm (issue 19; goal: a final ANMSE below random and greedy J_chnl).
+# Reward "expected" (the env's default): the decrease of the spatially averaged prediction variance over the free
+# belief cells / alpha. The metric, the final ANMSE (info["anmse"], Sec. II-C), is sum sigma^2(q) / sum Y(q)^2
+# over the same cells, so the return is affine in it (per world); "realized" (the realised squared error) would pay
+# for the predictor's luck, not the robot's. The observation has no target: maps, robot, time.
+# Crop: MapCNN egocentric=63 = 2 x 32 - 1, the whole 32 x 32 map is visible from every cell, with the robot at the
+# centre pixel: channel learning must see where the unmeasured (high-variance) cells are anywhere in the
+# workspace, which tracking_ppo.yaml's 33 x 33 crop cuts off (from a corner it shows a quarter of the map).
+#   python -m train.ppo --config train/configs/channel_ppo.yaml            # -> runs/train/channel_ppo/
+# Size: measured in the first minutes of the run (see train/README.md "PPO from scratch"); about 10-15 min on one
+# core of the loaded 2-core machine: the helper's time box, not a converged run.
+commaware/ChannelLearning-v0:
+  n_envs: 8
+  n_timesteps: 49152
+  policy: train.policies.MapPolicy
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5, features_extractor_kwargs=dict(channels=(16, 32, 32), features_dim=128, egocentric=63))"
+  normalize: "dict(norm_obs=False, norm_reward=True)"
+  env_kwargs:
+    scenario: paper_learning
+    reward_mode: expected
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 5
+  learning_rate: 3.0e-4
+  gamma: 0.98
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+train:
+  seed: 0
+  torch_threads: 1
+  env_threads: 1
+  checkpoint_freq: 20480
+  eval_freq: 16384
+  eval_seed0: 9000
+  eval_episodes: 100
+  eval_baselines: [greedy_chnl, random]
