@@ -238,7 +238,9 @@ def test_scratch_table_pairs_the_ppo_agent_with_both_files_baselines():
             if policy not in pool:
                 continue
             diff = float(np.mean(np.array(per[agent][headline]) - np.array(pool[policy][headline])))
-            row = next(line for line in table.splitlines() if f"`{key.split('|')[1]}` | `{policy}` |" in line)
+            env, scenario = key.split("|")
+            label = f"| {env.split('/')[-1]}, `{scenario}` | `{policy}` |"
+            row = next(line for line in table.splitlines() if line.startswith(label))
             assert f"| {report._g(diff, signed=True)} [" in row, (policy, row)
         assert table.count(f"`{record['command']}`") == 1
     if companions:
