@@ -102,6 +102,31 @@ class EpisodeRecord:
     #: Names of the per-step traces.
     TRACES = ("trace_p", "received", "expected_innovation", "realized_innovation", "anmse", "anmse_realized", "reward")
 
+    @classmethod
+    def from_traces(
+        cls,
+        traces: Mapping[str, np.ndarray],
+        *,
+        positions: np.ndarray,
+        targets: Sequence[Any],
+        **identifiers: Any,
+    ) -> EpisodeRecord:
+        """The record of an episode from its per-step ``traces`` (every name of ``TRACES``), the path ``positions``,
+        the true target at each time (``targets``, empty without a target) and the other fields (``identifiers``:
+        env_id, scenario, policy, seed, world, robots); the scalars are computed from the traces."""
+        return cls(
+            n_steps=len(traces["reward"]),
+            mean_trace_p=float(np.mean(traces["trace_p"])),
+            delivery_ratio=float(np.mean(traces["received"])),
+            information=float(np.sum(traces["realized_innovation"])),
+            final_anmse=float(traces["anmse"][-1]),
+            episode_return=float(np.sum(traces["reward"])),
+            positions=positions,
+            target=np.array(targets, dtype=np.float64).reshape(-1, 2),
+            **identifiers,
+            **traces,
+        )
+
 
 @dataclass(frozen=True)
 class ScenarioSpec:
@@ -268,21 +293,15 @@ def run_episode(
     positions = sim.trajectory()
     traces = {key: np.asarray(values, dtype=np.float64) for key, values in steps.items()}
     traces["received"] = np.asarray(steps["received"], dtype=bool)
-    return EpisodeRecord(
+    return EpisodeRecord.from_traces(
+        traces,
+        positions=positions,
+        targets=targets,
         env_id=env_id,
         scenario=scenario,
         policy=policy.label,
         seed=int(seed),
-        n_steps=len(steps["reward"]),
-        mean_trace_p=float(np.mean(traces["trace_p"])),
-        delivery_ratio=float(np.mean(traces["received"])),
-        information=float(np.sum(traces["realized_innovation"])),
-        final_anmse=float(traces["anmse"][-1]),
-        episode_return=float(np.sum(traces["reward"])),
-        positions=positions,
-        target=np.array(targets, dtype=np.float64).reshape(-1, 2),
         world=world,
-        **traces,
     )
 
 

@@ -172,22 +172,16 @@ def run_episode(
             targets.append(team.target())
     traces = {k: np.asarray(v, dtype=np.float64) for k, v in steps.items()}
     robots = np.stack([team.trajectory(i) for i in range(n)])
-    return EpisodeRecord(
+    return EpisodeRecord.from_traces(
+        traces,
+        positions=robots[0],
+        targets=targets,
         env_id=env_id_of(env.task),
         scenario=scenario,
         policy=label,
         seed=int(seed),
-        n_steps=len(steps["reward"]),
-        mean_trace_p=float(np.mean(traces["trace_p"])),
-        delivery_ratio=float(np.mean(traces["received"])),
-        information=float(np.sum(traces["realized_innovation"])),
-        final_anmse=float(traces["anmse"][-1]),
-        episode_return=float(np.sum(traces["reward"])),
-        positions=robots[0],
-        target=np.array(targets, dtype=np.float64).reshape(-1, 2),
         world=world,
         robots=robots,
-        **traces,
     )
 
 

@@ -217,20 +217,7 @@ impl BatchSim {
         hz: &HorizonConfig,
         indices: Option<&[usize]>,
     ) -> Result<Vec<Action>> {
-        let n = self.sims.len();
-        let mut wanted = vec![indices.is_none(); n];
-        for (j, &i) in indices.unwrap_or_default().iter().enumerate() {
-            if i >= n {
-                return Err(CoreError::invalid(format!("indices[{j}]"), format!("must be < {n}, got {i}")));
-            }
-            wanted[i] = true;
-        }
-        let per_env = self.map_sims(|i, s| wanted[i].then(|| s.planner_action_horizon(objective, gamma, hz)))?;
-        let per_env = per_env.into_iter().map(Option::transpose).collect::<Result<Vec<_>>>()?;
-        Ok(match indices {
-            None => per_env.into_iter().map(|a| a.expect("every sub-env planned")).collect(),
-            Some(idx) => idx.iter().map(|&i| per_env[i].expect("planned above")).collect(),
-        })
+        self.plan_each(indices, |s| s.planner_action_horizon(objective, gamma, hz))
     }
 
     /// [`Sim::planner_leaves`] of sub-env `indices[j]` for every j (every sub-env with `None`),
@@ -244,6 +231,18 @@ impl BatchSim {
         value: Option<&LeafValue>,
         indices: Option<&[usize]>,
     ) -> Result<Vec<(Action, [f64; N_LEAF_FEATURES])>> {
+        self.plan_each(indices, |s| {
+            s.planner_leaves(objective, gamma, hz, value).map(|(a, leaves, chosen)| (a, leaves[chosen].0.features))
+        })
+    }
+
+    /// `plan` of sub-env `indices[j]` for every j (every sub-env with `None`), in parallel on the
+    /// batch's threads; the first error in sub-env order.
+    fn plan_each<T, F>(&mut self, indices: Option<&[usize]>, plan: F) -> Result<Vec<T>>
+    where
+        T: Send + Copy,
+        F: Fn(&Sim) -> Result<T> + Sync,
+    {
         let n = self.sims.len();
         let mut wanted = vec![indices.is_none(); n];
         for (j, &i) in indices.unwrap_or_default().iter().enumerate() {
@@ -252,11 +251,7 @@ impl BatchSim {
             }
             wanted[i] = true;
         }
-        let per_env = self.map_sims(|i, s| {
-            wanted[i].then(|| {
-                s.planner_leaves(objective, gamma, hz, value).map(|(a, leaves, chosen)| (a, leaves[chosen].0.features))
-            })
-        })?;
+        let per_env = self.map_sims(|i, s| wanted[i].then(|| plan(s)))?;
         let per_env = per_env.into_iter().map(Option::transpose).collect::<Result<Vec<_>>>()?;
         Ok(match indices {
             None => per_env.into_iter().map(|a| a.expect("every sub-env planned")).collect(),

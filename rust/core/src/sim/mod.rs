@@ -743,8 +743,15 @@ impl Sim {
     /// `horizon` steps looked ahead with the target predicted by the scenario's A, a beam of
     /// `beam_width` paths; horizon 1 is the greedy planner.
     pub fn planner_action_horizon(&self, objective: &str, gamma: Option<f64>, hz: &HorizonConfig) -> Result<Action> {
+        let (ctx, objective) = self.plan_context(objective, gamma)?;
+        let u = planning::plan_horizon(&ctx, objective, &self.planner, hz)?.u;
+        Ok(action_for_control(&self.scenario, u))
+    }
+
+    /// The planner's view of the current state (the robot's belief, read at truth-cell centres)
+    /// and the named objective; `"tot"` with `gamma` `None` takes the scenario's gamma(t).
+    fn plan_context(&self, objective: &str, gamma: Option<f64>) -> Result<(PlanContext<'_>, Objective)> {
         let ep = self.episode()?;
-        let s = &self.scenario;
         let gamma = match (objective, gamma) {
             ("tot", None) => Some(self.gamma.gamma(ep.t)),
             (_, g) => g,
@@ -756,12 +763,11 @@ impl Sim {
             robot: ep.robot,
             target_pred: Some(ep.kf.predict().0),
             sensing: &self.sensing,
-            threshold_db: s.threshold_db,
+            threshold_db: self.scenario.threshold_db,
             cells: Some(&self.truth_ws),
             target_a: Some(self.scenario.target_matrices().0),
         };
-        let u = planning::plan_horizon(&ctx, objective, &self.planner, hz)?.u;
-        Ok(action_for_control(s, u))
+        Ok((ctx, objective))
     }
 
     /// [`Sim::planner_action_horizon`] with the final paths' leaves
@@ -775,24 +781,10 @@ impl Sim {
         hz: &HorizonConfig,
         value: Option<&LeafValue>,
     ) -> Result<PlannerLeaves> {
+        let (ctx, objective) = self.plan_context(objective, gamma)?;
         let ep = self.episode()?;
         let s = &self.scenario;
-        let gamma = match (objective, gamma) {
-            ("tot", None) => Some(self.gamma.gamma(ep.t)),
-            (_, g) => g,
-        };
-        let objective = Objective::from_name(objective, gamma)?;
-        let (a, process_cov, _) = self.scenario.target_matrices();
-        let ctx = PlanContext {
-            workspace: &self.truth_ws,
-            predictor: &ep.predictor,
-            robot: ep.robot,
-            target_pred: Some(ep.kf.predict().0),
-            sensing: &self.sensing,
-            threshold_db: s.threshold_db,
-            cells: Some(&self.truth_ws),
-            target_a: Some(a),
-        };
+        let (_, process_cov, _) = s.target_matrices();
         let leaf = LeafContext {
             value,
             target_cov: ep.kf.p(),
