@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from baselines.leaf_value import load_value
+from train.config import ConfigError, load_config
 from train.exit import load_exit_config, main, returns_after_leaf
+
+ROOT = Path(__file__).resolve().parents[1]
 
 TINY = """
 exit:
@@ -43,6 +48,17 @@ def test_config_errors_name_the_key(tmp_path):
     f.write_text("exit: {scenario: paper_tracking, lambdas: [0.0]}")
     with pytest.raises(ValueError, match="lambdas"):
         load_exit_config(f)
+
+
+def test_committed_exit_configs_load_and_train_ppo_sends_them_to_train_exit():
+    configs = [
+        p for p in sorted((ROOT / "train" / "configs").glob("*.yaml")) if "exit" in yaml.safe_load(p.read_text())
+    ]
+    assert configs, "train/configs/exit_tracking.yaml is committed"
+    for path in configs:
+        load_exit_config(path)
+        with pytest.raises(ConfigError, match=r"train\.exit config: python -m train\.exit --config"):
+            load_config(path)
 
 
 def test_a_resumed_run_is_the_uninterrupted_one(tmp_path):

@@ -30,7 +30,8 @@ from train.sweep import plan_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKING = "commaware/TargetTracking-v0"
-CONFIGS = sorted((ROOT / "train" / "configs").glob("*.yaml"))
+#: The committed train.ppo configs (a train.exit config, with an ``exit`` section, is tests/test_exit.py's).
+CONFIGS = sorted(p for p in (ROOT / "train" / "configs").glob("*.yaml") if "exit" not in yaml.safe_load(p.read_text()))
 
 
 def tiny_sweep_config(**train: object) -> dict:

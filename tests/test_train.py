@@ -23,7 +23,8 @@ from train.ppo import main as ppo_main
 
 ROOT = Path(__file__).resolve().parents[1]
 AGENTS = sorted(p for p in (ROOT / "train" / "agents").glob("*/model.zip"))
-CONFIGS = sorted((ROOT / "train" / "configs").glob("*.yaml"))
+#: The committed train.ppo configs (a train.exit config, with an ``exit`` section, is tests/test_exit.py's).
+CONFIGS = sorted(p for p in (ROOT / "train" / "configs").glob("*.yaml") if "exit" not in yaml.safe_load(p.read_text()))
 TRACKING = "commaware/TargetTracking-v0"
 
 

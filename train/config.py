@@ -155,6 +155,8 @@ def parse_config(data: Any, path: str | Path = "<config>") -> TrainConfig:
     p = Path(path)
     if not isinstance(data, Mapping):
         raise ConfigError(f"{p}: a config is a mapping of env id -> hyperparameters, got {type(data).__name__}")
+    if "exit" in data:
+        raise ConfigError(f"{p}: an 'exit' section is a train.exit config: python -m train.exit --config {p}")
     ids = [k for k in data if k in commaware.ENV_IDS]
     others = sorted(str(k) for k in data if k not in commaware.ENV_IDS and k not in ("train", "sweep"))
     if others:
