@@ -3,8 +3,9 @@
 # return is -T x the evaluation metric. The CNN sees the maps cropped to 33 x 33 cells around the robot (MapCNN
 # egocentric=33; train/README.md "PPO from scratch": the world-frame maps, tracking_ppo_world.yaml, are not read).
 #   python -m train.ppo --config train/configs/tracking_ppo.yaml          # -> runs/train/tracking_ppo/
-# Size: 81,920 steps took 315 s with 2 validations of 100 episodes (about 80 s each; 400 steps/s without them) on
-# one core of the loaded 2-core machine, so 819,200 steps with 6 validations are about 45 min (not run in full).
+# Size: 819,200 steps with 6 validations of 100 episodes took 24.5 min wall (18.8 CPU-min) on the 2-core machine
+# (train/README.md "The config's full length": validation is best at a third of the length, then degrades; the
+# committed agent is the 81,920-step run, --total-timesteps 81920, 315 s with 2 validations).
 #   python -m train.ladder --config train/configs/tracking_ppo.yaml       # the learning curves of train/README
 commaware/TargetTracking-v0:
   n_envs: 8
