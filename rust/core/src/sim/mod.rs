@@ -258,7 +258,6 @@ enum TruthSource {
     User(ChannelMap),
 }
 
-#[inline(always)]
 /// The target and the filter after step `t` are finite, else the error naming the unstable `target_a`.
 /// Unreachable within max_episode_steps (`Scenario::validated` bounds the growth); an episode run past
 /// it with an unstable A ends here instead of in NaNs.
@@ -277,6 +276,7 @@ pub(crate) fn check_target_finite(
     )))
 }
 
+#[inline(always)]
 pub(crate) fn clip(v: f64, lo: f32, hi: f32) -> f32 {
     (v as f32).clamp(lo, hi)
 }
