@@ -25,12 +25,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import shutil
-import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -41,7 +38,9 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
+from baselines.evaluate import _git
 from baselines.leaf_value import VALUE_FILE, load_value, write_value
+from baselines.results import atomic_write, replace_folder, write_json
 from baselines.seeds import TRAIN, VALIDATION
 
 __all__ = ["ExitConfig", "fit_value", "load_exit_config", "main", "returns_after_leaf", "rollout", "train"]
@@ -215,26 +214,8 @@ def fit_value(cfg: ExitConfig, data: dict[str, np.ndarray], seed: int) -> dict[s
 FIT_KEYS = ("holdout_mse", "holdout_r2", "train_mse", "n_train", "n_holdout", "y_mean", "y_std")
 
 
-def _atomic_json(path: Path, data: Any) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1)
-    os.replace(tmp, path)
-
-
-def _atomic_npz(path: Path, data: dict[str, np.ndarray]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
-    os.close(fd)
-    np.savez(tmp, **data)
-    os.replace(tmp, path)
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+def _save_npz(path: Path, data: dict[str, np.ndarray]) -> None:
+    atomic_write(path, lambda f: np.savez(f, **data))
 
 
 def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool = False) -> dict[str, Any]:
@@ -268,7 +249,7 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
             "best": None,
             "baseline": None,
             "command": shlex.join([sys.executable, "-m", "train.exit", *sys.argv[1:]]),
-            "commit": _commit(),
+            "commit": _git("rev-parse", "HEAD") or "unknown",
         }
         data = {}
     writer = SummaryWriter(str(out / "tb"))
@@ -285,7 +266,7 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
         if state["baseline"] is None:
             base = rollout(cfg, VALIDATION.seeds(cfg.validation_episodes)[0], cfg.validation_episodes, None, bar)
             state["baseline"] = base["mean_trace_p"].tolist()
-            _atomic_json(state_file, state)
+            write_json(state_file, state)
         baseline = np.asarray(state["baseline"])
         last = state.get("best_of_last")
         value = None if last is None else load_value(last)
@@ -343,12 +324,7 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
                     best_here = (folder, entry, lam)
                 if state["best"] is None or entry["mean_trace_p"] < state["best"]["mean_trace_p"]:
                     state["best"] = {"folder": str(folder), "iteration": it, "lambda": lam, **entry}
-                    best_dir = out / "best"
-                    tmp = out / ".best.tmp"
-                    shutil.rmtree(tmp, ignore_errors=True)
-                    shutil.copytree(folder, tmp)
-                    shutil.rmtree(best_dir, ignore_errors=True)
-                    os.replace(tmp, best_dir)
+                    replace_folder(out / "best", lambda tmp, src=folder: shutil.copytree(src, tmp, dirs_exist_ok=True))
             assert best_here is not None
             # The next rollouts use this iteration's best value on validation.
             state["best_of_last"] = str(best_here[0])
@@ -357,8 +333,8 @@ def train(config: str | Path, out: str | Path, resume: bool = False, quiet: bool
             writer.add_scalar("validation/best_mean_trace_p", state["best"]["mean_trace_p"], it)
             state["history"].append(row)
             state["done"] = it + 1
-            _atomic_npz(out / "data.npz", data)
-            _atomic_json(state_file, state)
+            _save_npz(out / "data.npz", data)
+            write_json(state_file, state)
             if not quiet:
                 v = row["validation"]
                 tqdm.write(
@@ -386,8 +362,6 @@ def export(out: str | Path, dest: str | Path) -> Path:
         "history": state["history"],
         "exported_from": str(out),
     }
-    value = load_value(out / "best")
-    del value
     return write_value(
         dest,
         [np.asarray(layer["weight"]) for layer in src["layers"]],
