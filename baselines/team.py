@@ -103,7 +103,7 @@ class TeamSB3Policy:
         from stable_baselines3 import PPO
 
         path = Path(path)
-        model = path / "model.zip" if path.is_dir() else path
+        model = _model_file(path)
         if not model.is_file():
             raise ValueError(f"invalid team_sb3 path: {str(path)!r} holds no model.zip")
         self.path = model
@@ -127,14 +127,27 @@ class TeamSB3Policy:
         return {x: (int(a[i]) if np.ndim(a) == 1 else a[i]) for i, x in enumerate(agents)}
 
 
+def _model_file(path: Path) -> Path:
+    """The ``model.zip`` of an agent folder, or ``path`` itself."""
+    return path / "model.zip" if path.is_dir() else path
+
+
+def _agent_model(spec: str, preset: str) -> Path | None:
+    """The model file a team agent spec (``agent``, ``team_sb3:PATH``) loads for ``preset``; None for other specs."""
+    if spec == "agent":
+        return _model_file(TEAM_AGENTS_DIR / preset)
+    if spec.startswith("team_sb3:"):
+        return _model_file(Path(spec.split(":", 1)[1]))
+    return None
+
+
 def make_team_policy(spec: str, preset: str) -> Any:
     """The policy of ``spec`` (module docs) for ``preset``; ``ValueError`` naming a bad spec."""
     if spec == "random":
         return _Random()
-    if spec == "agent":
-        return TeamSB3Policy(TEAM_AGENTS_DIR / preset)
-    if spec.startswith("team_sb3:"):
-        return TeamSB3Policy(spec.split(":", 1)[1])
+    model = _agent_model(spec, preset)
+    if model is not None:
+        return TeamSB3Policy(model)
     team, _, objective = spec.partition(":")
     if team not in TEAMS or not objective:
         raise ValueError(
@@ -156,8 +169,7 @@ def run_episode(
     has_target = env.task != "channel_learning"
     world = _world(env.render_state()) if keep_world else None
     targets = [team.target()] if has_target else []
-    keys = ("trace_p", "anmse", "anmse_realized", "received", "expected_innovation", "realized_innovation", "reward")
-    steps: dict[str, list[float]] = {k: [] for k in keys}
+    steps: dict[str, list[float]] = {k: [] for k in EpisodeRecord.TRACES}
     while env.agents:
         obs, rewards, _, _, infos = env.step(policy.actions(env, obs))
         station = infos[env.possible_agents[0]]["team"]
@@ -314,14 +326,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"results in {out}")
     if args.record is not None:
         argv = list(sys.argv[1:] if argv is None else argv)
-        agents = {p: str(make_team_policy(p, args.preset).path) for p in result.config["policies"] if _is_agent(p)}
+        models = {p: _agent_model(p, args.preset) for p in result.config["policies"]}
+        agents = {p: str(m) for p, m in models.items() if m is not None}
         write_record(args.record, result, argv, time.monotonic() - t0, module="baselines.team", agents=agents)
         print(f"result file {args.record}")
     return 0
-
-
-def _is_agent(spec: str) -> bool:
-    return spec == "agent" or spec.startswith("team_sb3:")
 
 
 if __name__ == "__main__":

@@ -29,11 +29,9 @@ from pathlib import Path
 from typing import Any
 
 from baselines.seeds import TRAIN
+from baselines.team import TEAM_AGENTS_DIR
 
 __all__ = ["HYPERPARAMS", "TEAM_AGENTS_DIR", "export", "main", "make_vec_env", "train"]
-
-#: Where committed team agents live (``train/agents/team/<name>``).
-TEAM_AGENTS_DIR = Path(__file__).resolve().parent / "agents" / "team"
 
 #: PPO's settings: train/configs/tracking_ppo.yaml's (n_steps per sub-env, i.e. per robot).
 HYPERPARAMS: dict[str, Any] = {
