@@ -124,6 +124,38 @@ def test_egocentric_crop_is_the_window_around_the_robots_cell():
         MapCNN(space, egocentric=4)
 
 
+def test_pool_averages_the_blocks_of_the_crop_and_keeps_every_cell():
+    import torch
+    from gymnasium import spaces
+
+    from train.extractors import MapCNN
+
+    space = spaces.Dict(
+        {
+            "maps": spaces.Box(-1, 1, (2, 4, 5), np.float32),
+            "robot": spaces.Box(-1, 1, (2,), np.float32),
+        }
+    )
+    ext = MapCNN(space, channels=(4,), features_dim=8, egocentric=7, pool=2)
+    seen = {}
+    ext.cnn.register_forward_hook(lambda m, inp, out: seen.update(x=inp[0]))
+    rng = np.random.default_rng(2)
+    maps = torch.as_tensor(rng.random((6, 2, 4, 5)).astype(np.float32))
+    robot = torch.as_tensor(rng.uniform(-1, 1, (6, 2)).astype(np.float32))
+    assert ext({"maps": maps, "robot": robot}).shape == (6, 8 + 2)
+    crop = ext.crop(maps, robot).numpy()  # (6, 2, 7, 7)
+    got = seen["x"].numpy()
+    assert got.shape == (6, 2, 4, 4)  # ceil(7 / 2): the last row and column are a block of their own
+    for a in range(4):  # brute force: the mean of the cells of each block, the partial ones over what they hold
+        for b in range(4):
+            want = crop[:, :, 2 * a : 2 * a + 2, 2 * b : 2 * b + 2].mean(axis=(2, 3))
+            np.testing.assert_allclose(got[:, :, a, b], want, rtol=1e-6)
+    assert MapCNN(space, channels=(4,), features_dim=8, egocentric=7).pool == 1  # the default: no pooling
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="pool"):
+            MapCNN(space, egocentric=7, pool=bad)
+
+
 def test_target_channel_marks_the_predicted_targets_cell():
     import torch
     from gymnasium import spaces

@@ -11,6 +11,10 @@ them as not free): the CNN then sees the belief around the robot at fixed pixels
 robot's cell from a vector joined after it. With S = 2 max(H, W) - 1 nothing is cut off wherever the robot is.
 ``target_channel=True`` adds one map channel (before the crop): 1 at the cell of the predicted target
 x^(t+1|t) (``target[0:2]``, clipped to the map), 0 elsewhere, so the CNN sees where the target will be on the maps.
+``pool=k`` (after the crop) averages each k x k block of cells into one pixel before the convolutions (the last
+partial block averages the cells it has), so every cell still counts and the whole crop stays visible at 1/k the
+resolution, for about 1/k^2 of the convolutions' cost (a 63 x 63 crop with k = 2: 32 x 32 pixels, the cost of the
+un-cropped maps; ``channel_ppo.yaml``).
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ class MapCNN(BaseFeaturesExtractor):
         egocentric: 0 (the maps as they are) or the odd side S of the crop centred on the robot's cell.
         robot_key: the entry with the robot's normalised position (x, y) in [-1, 1] (``egocentric`` only).
         target_channel: add the predicted target's cell as a map channel (``target`` entry, its first two values).
+        pool: side k of the average pooling of the (cropped) maps before the convolutions (1: none).
     """
 
     def __init__(
@@ -47,6 +52,7 @@ class MapCNN(BaseFeaturesExtractor):
         egocentric: int = 0,
         robot_key: str = "robot",
         target_channel: bool = False,
+        pool: int = 1,
     ):
         if not isinstance(observation_space, gym.spaces.Dict) or map_key not in observation_space.spaces:
             raise ValueError(f"MapCNN needs a Dict observation space with {map_key!r}")
@@ -59,6 +65,8 @@ class MapCNN(BaseFeaturesExtractor):
             raise ValueError(f"invalid egocentric: 0 or an odd crop size, got {egocentric!r}")
         if egocentric and (egocentric % 2 == 0 or robot_key not in observation_space.spaces):
             raise ValueError(f"invalid egocentric: an odd crop size and a {robot_key!r} entry, got {egocentric!r}")
+        if isinstance(pool, bool) or not isinstance(pool, int) or pool < 1:
+            raise ValueError(f"invalid pool: a positive int, got {pool!r}")
         super().__init__(observation_space, features_dim + vector_dim)
         if target_channel and "target" not in observation_space.spaces:
             raise ValueError("invalid target_channel: the observation has no 'target' entry")
@@ -69,6 +77,8 @@ class MapCNN(BaseFeaturesExtractor):
         self.robot_key = robot_key
         if egocentric:
             h = w = egocentric
+        self.pool = int(pool)
+        h, w = -(-h // pool), -(-w // pool)
         layers: list[nn.Module] = []
         in_c = c
         for out_c in channels:
@@ -90,16 +100,23 @@ class MapCNN(BaseFeaturesExtractor):
         return row, col
 
     def crop(self, maps: torch.Tensor, robot: torch.Tensor) -> torch.Tensor:
-        """The (N, C, S, S) crop of ``maps`` (N, C, H, W) centred on the cells of ``robot`` (N, 2), 0 outside."""
-        n, _, h, w = maps.shape
-        half = self.egocentric // 2
+        """The (N, C, S, S) crop of ``maps`` (N, C, H, W) centred on the cells of ``robot`` (N, 2), 0 outside.
+
+        Each map's visible part is copied into a zero canvas by slices (7 times faster than one gather of the
+        S x S window of a padded map at batch 256 and S = 63, the same values)."""
+        n, c, h, w = maps.shape
+        s = self.egocentric
         row, col = self.cells(robot, h, w)
-        padded = nn.functional.pad(maps, (half, half, half, half))  # cell (r, c) is now at (r + half, c + half)
-        offsets = torch.arange(self.egocentric, device=maps.device)
-        rows = (row[:, None] + offsets)[:, :, None]  # (N, S, 1): rows row - half .. row + half of the map
-        cols = (col[:, None] + offsets)[:, None, :]  # (N, 1, S)
-        out = padded[torch.arange(n, device=maps.device)[:, None, None], :, rows, cols]  # (N, S, S, C)
-        return out.permute(0, 3, 1, 2)
+        out = maps.new_zeros(n, c, s, s)
+        for i, (r0, c0) in enumerate(zip((row - s // 2).tolist(), (col - s // 2).tolist(), strict=True)):
+            a0, a1, b0, b1 = max(r0, 0), min(r0 + s, h), max(c0, 0), min(c0 + s, w)  # the map's rows and columns
+            out[i, :, a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] = maps[i, :, a0:a1, b0:b1]  # map (r, c) at (r - r0, c - c0)
+        return out
+
+    def pooled(self, maps: torch.Tensor) -> torch.Tensor:
+        """The means of the ``pool`` x ``pool`` blocks of ``maps`` (N, C, H, W): (N, C, ceil(H/k), ceil(W/k))."""
+        k = self.pool
+        return nn.functional.avg_pool2d(maps, k, stride=k, ceil_mode=True, count_include_pad=False)
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         maps = observations[self.map_key]
@@ -111,6 +128,8 @@ class MapCNN(BaseFeaturesExtractor):
             maps = torch.cat([maps, marker], dim=1)
         if self.egocentric:
             maps = self.crop(maps, observations[self.robot_key])
+        if self.pool > 1:
+            maps = self.pooled(maps)
         parts = [self.cnn(maps)]
         parts += [observations[k].flatten(1) for k in self.vector_keys]
         return torch.cat(parts, dim=1)
