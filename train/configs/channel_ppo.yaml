@@ -8,16 +8,17 @@
 # centre pixel: channel learning must see where the unmeasured (high-variance) cells are anywhere in the
 # workspace, which tracking_ppo.yaml's 33 x 33 crop cuts off (from a corner it shows a quarter of the map).
 #   python -m train.ppo --config train/configs/channel_ppo.yaml            # -> runs/train/channel_ppo/
-# Size: 49,152 steps with 4 validations of 100 episodes (0, 16k, 33k, 49k) took 576 s wall, 397 s CPU
-# (summary.json cpu_s), 233 s of it in the validations, on one core of the loaded 2-core machine (81 steps/s: the
-# 63 x 63 crop makes the update 6.4 ms per step against tracking_wall_ppo.yaml's 1.9): shortened to fit the
-# helper's time box, not a converged run (validation final ANMSE 4.39e-4 -> 4.19e-4 -> 4.02e-4 -> 3.80e-4, still
-# falling; random 4.22e-4, greedy J_chnl 3.45e-4 on the same seeds).
+# pool=2 (MapCNN averages the 63 x 63 crop's 2 x 2 blocks: 32 x 32 pixels, the whole map still visible at half the
+# resolution): decided on the 100 validation seeds 9000-9099 (training seed 0, everything else as the earlier
+# 49,152-step run of this config, learning rate 3e-4): validation final ANMSE 4.10e-4 / 3.82e-4 / 3.71e-4 at
+# 16k / 33k / 49k steps against the un-pooled network's 4.19e-4 / 4.02e-4 / 3.80e-4, the PPO update 2.1 ms per
+# step against 6.4 (the crop's new slice copy included; the 49,152-step run took 153 s outside its validations).
+# Size: 614,400 steps (learning rate lin_3e-4, 7 validations of 100 episodes), the earlier agent was 49,152 steps.
 commaware/ChannelLearning-v0:
   n_envs: 8
-  n_timesteps: 49152
+  n_timesteps: 614400
   policy: train.policies.MapPolicy
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5, features_extractor_kwargs=dict(channels=(16, 32, 32), features_dim=128, egocentric=63))"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5, features_extractor_kwargs=dict(channels=(16, 32, 32), features_dim=128, egocentric=63, pool=2))"
   normalize: "dict(norm_obs=False, norm_reward=True)"
   env_kwargs:
     scenario: paper_learning
@@ -25,7 +26,7 @@ commaware/ChannelLearning-v0:
   n_steps: 256
   batch_size: 256
   n_epochs: 5
-  learning_rate: 3.0e-4
+  learning_rate: lin_3e-4
   gamma: 0.98
   gae_lambda: 0.95
   clip_range: 0.2
@@ -34,8 +35,8 @@ train:
   seed: 0
   torch_threads: 1
   env_threads: 1
-  checkpoint_freq: 20480
-  eval_freq: 16384
+  checkpoint_freq: 51200
+  eval_freq: 102400
   eval_seed0: 9000
   eval_episodes: 100
   eval_baselines: [greedy_chnl, random]
