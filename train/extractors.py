@@ -102,16 +102,17 @@ class MapCNN(BaseFeaturesExtractor):
     def crop(self, maps: torch.Tensor, robot: torch.Tensor) -> torch.Tensor:
         """The (N, C, S, S) crop of ``maps`` (N, C, H, W) centred on the cells of ``robot`` (N, 2), 0 outside.
 
-        Each map's visible part is copied into a zero canvas by slices (7 times faster than one gather of the
-        S x S window of a padded map at batch 256 and S = 63, the same values)."""
+        Each map's visible part is copied by slices into a zero (N, S, S, C) canvas (6 times faster than a gather
+        of the S x S windows of the padded maps at batch 256 and S = 63), returned as an (N, C, S, S) view: the
+        convolutions get the memory layout, hence the rounding, of the committed agents' training."""
         n, c, h, w = maps.shape
         s = self.egocentric
         row, col = self.cells(robot, h, w)
-        out = maps.new_zeros(n, c, s, s)
+        out = maps.new_zeros(n, s, s, c)
         for i, (r0, c0) in enumerate(zip((row - s // 2).tolist(), (col - s // 2).tolist(), strict=True)):
             a0, a1, b0, b1 = max(r0, 0), min(r0 + s, h), max(c0, 0), min(c0 + s, w)  # the map's rows and columns
-            out[i, :, a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] = maps[i, :, a0:a1, b0:b1]  # map (r, c) at (r - r0, c - c0)
-        return out
+            out[i, a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] = maps[i, :, a0:a1, b0:b1].permute(1, 2, 0)  # (r, c) at r - r0
+        return out.permute(0, 3, 1, 2)
 
     def pooled(self, maps: torch.Tensor) -> torch.Tensor:
         """The means of the ``pool`` x ``pool`` blocks of ``maps`` (N, C, H, W): (N, C, ceil(H/k), ceil(W/k))."""
