@@ -118,6 +118,12 @@ def test_egocentric_crop_is_the_window_around_the_robots_cell():
                 r, c = row - 2 + a, col - 2 + b
                 want = maps[i, :, r, c] if 0 <= r < 6 and 0 <= c < 5 else np.zeros(3)
                 np.testing.assert_array_equal(got[i, :, a, b], want)
+    # The layout of the committed agents' crop, an (N, S, S, C) array viewed as (N, C, S, S): the convolution's
+    # rounding depends on it, so the features are bit for bit those of a brute-force crop in that layout.
+    want = np.ascontiguousarray(got.transpose(0, 2, 3, 1))
+    with torch.no_grad():
+        same = ext.cnn(torch.as_tensor(want).permute(0, 3, 1, 2))
+        assert torch.equal(ext.cnn(ext.crop(torch.as_tensor(maps), torch.as_tensor(robot))), same)
     obs = {"maps": torch.as_tensor(maps), "robot": torch.as_tensor(robot), "time": torch.zeros(20, 1)}
     assert ext(obs).shape == (20, 8 + 3)
     with pytest.raises(ValueError, match="egocentric"):
