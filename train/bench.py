@@ -1,8 +1,9 @@
 """``python -m train.bench``: the learner's cost per sample (PPO update: forward + backward + Adam step, and
 rollout inference) for the policies of the configs, on one or two torch threads. For docs/performance.md.
 
-Synthetic observations of the TargetTracking-v0 space (the cost does not depend on the values); median of
-``--repeats`` timings after a warm-up.
+Synthetic observations of the TargetTracking-v0 space (the cost does not depend on the values; its maps are 32 x 32
+like ChannelLearning-v0's, so the ``egocentric=63`` rows are ``channel_ppo.yaml``'s network with and without
+``pool=2``); median of ``--repeats`` timings after a warm-up.
 """
 
 from __future__ import annotations
@@ -11,6 +12,11 @@ import argparse
 import time
 
 import numpy as np
+
+
+def _ego(extractor: dict) -> dict:
+    """channel_ppo.yaml's network (the crop of the whole map, optionally pooled)."""
+    return {"net_arch": {"pi": [64, 64], "vf": [64, 64]}, "features_extractor_kwargs": extractor}
 
 
 def _policies():
@@ -22,6 +28,11 @@ def _policies():
     return {
         "MultiInputPolicy [64, 64] (maps flattened, SB3 default)": (MultiInputActorCriticPolicy, {}),
         "MapPolicy (16, 32, 32) -> 128, [64, 64]": (MapPolicy, {"net_arch": {"pi": [64, 64], "vf": [64, 64]}}),
+        "MapPolicy (16, 32, 32) -> 128, [64, 64], egocentric=63": (MapPolicy, _ego({"egocentric": 63})),
+        "MapPolicy (16, 32, 32) -> 128, [64, 64], egocentric=63, pool=2": (
+            MapPolicy,
+            _ego({"egocentric": 63, "pool": 2}),
+        ),
         "MapPolicy (8, 16) -> 64, [64]": (
             MapPolicy,
             {

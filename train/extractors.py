@@ -102,9 +102,9 @@ class MapCNN(BaseFeaturesExtractor):
     def crop(self, maps: torch.Tensor, robot: torch.Tensor) -> torch.Tensor:
         """The (N, C, S, S) crop of ``maps`` (N, C, H, W) centred on the cells of ``robot`` (N, 2), 0 outside.
 
-        Each map's visible part is copied by slices into a zero (N, S, S, C) canvas (6 times faster than a gather
-        of the S x S windows of the padded maps at batch 256 and S = 63), returned as an (N, C, S, S) view: the
-        convolutions get the memory layout, hence the rounding, of the committed agents' training."""
+        Each map's visible part is copied by slices into a zero (N, S, S, C) canvas (not a gather of the S x S
+        windows of the padded maps: several times slower), returned as an (N, C, S, S) view: the convolutions get
+        the memory layout, hence the rounding, of the committed agents' training."""
         n, c, h, w = maps.shape
         s = self.egocentric
         row, col = self.cells(robot, h, w)

@@ -10,9 +10,12 @@
 #   python -m train.ppo --config train/configs/channel_ppo.yaml            # -> runs/train/channel_ppo/
 # pool=2 (MapCNN averages the 63 x 63 crop's 2 x 2 blocks: 32 x 32 pixels, the whole map still visible at half the
 # resolution): decided on the 100 validation seeds 9000-9099 (training seed 0, everything else as the earlier
-# 49,152-step run of this config, learning rate 3e-4): validation final ANMSE 4.10e-4 / 3.82e-4 / 3.71e-4 at
-# 16k / 33k / 49k steps against the un-pooled network's 4.19e-4 / 4.02e-4 / 3.80e-4, the PPO update 2.1 ms per
-# step against 6.4 (the crop's new slice copy included; the 49,152-step run took 153 s outside its validations).
+# 49,152-step run of this config, learning rate 3e-4): validation final ANMSE 4.10e-4 / 3.86e-4 / 3.79e-4 at
+# 16k / 33k / 49k steps against the un-pooled network's 4.19e-4 / 4.02e-4 / 3.80e-4 (level at the end, lower
+# before), for a third of the update's cost: 2.05 ms per step (100.8 s of PPO update in 49,152 steps) against 6.4
+# (313.6 s) of the un-pooled run (summary.json throughput, another load of the machine); in one process the
+# network's forward + backward + Adam on a minibatch of 256 took 45 ms against 135 (144 with the crop before it
+# became a slice copy).
 # Size: 614,400 steps (learning rate lin_3e-4, 7 validations of 100 episodes), the earlier agent was 49,152 steps.
 commaware/ChannelLearning-v0:
   n_envs: 8
