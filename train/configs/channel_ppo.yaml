@@ -16,7 +16,12 @@
 # (313.6 s) of the un-pooled run (summary.json throughput, another load of the machine); in one process the
 # network's forward + backward + Adam on a minibatch of 256 took 45 ms against 135 (144 with the crop before it
 # became a slice copy).
-# Size: 614,400 steps (learning rate lin_3e-4, 7 validations of 100 episodes), the earlier agent was 49,152 steps.
+# Size: 614,400 steps (learning rate lin_3e-4) with 7 validations of 100 episodes took 1,957 s wall, 1,099 s CPU
+# (summary.json cpu_s), 297 s of it in the validations, on one core of the loaded 2-core machine (309 steps/s; the
+# PPO update 1.8 ms per step). Validation final ANMSE 4.39e-4 / 3.68e-4 / 3.55e-4 / 3.43e-4 / 3.39e-4 / 3.42e-4 /
+# 3.43e-4 at 0 / 102k / 205k / 307k / 410k / 512k / 614k steps (random 4.22e-4, greedy J_chnl 3.45e-4 on the same
+# seeds): below greedy J_chnl from 307k, best at 410k, flat after; the committed agent is best/ (409,600 steps).
+# The earlier agent (49,152 steps, un-pooled, learning rate 3e-4) reached 3.80e-4 on the same seeds.
 commaware/ChannelLearning-v0:
   n_envs: 8
   n_timesteps: 614400
