@@ -320,11 +320,8 @@ fn plan_action<'py>(
     value: Option<&PyLeafValue>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let hz = horizon_config(horizon, beam_width)?;
-    let a = match value {
-        None => core(py.detach(|| sim.planner_action_horizon(objective, gamma, &hz)))?,
-        Some(v) => core(py.detach(|| sim.planner_leaves(objective, gamma, &hz, Some(&v.inner))))?.0,
-    };
-    action_to_py(py, a)
+    let value = value.map(|v| &v.inner);
+    action_to_py(py, core(py.detach(|| sim.planner_action_valued(objective, gamma, &hz, value)))?)
 }
 
 /// `planner_leaves` of one sim (GIL released): a dict of the action, the final paths' first
@@ -687,14 +684,8 @@ impl PyBatchSim {
         let mut this = exclusive(slf)?;
         let discrete = this.scenario.action_type == ActionType::Discrete;
         let batch = &mut this.inner;
-        let out = match value.as_deref() {
-            None => core(py.detach(|| batch.planner_actions(objective, gamma, &hz, idx.as_deref())))?,
-            Some(v) => {
-                let out =
-                    core(py.detach(|| batch.planner_leaves(objective, gamma, &hz, Some(&v.inner), idx.as_deref())))?;
-                out.into_iter().map(|(a, _)| a).collect()
-            }
-        };
+        let value = value.as_deref().map(|v| &v.inner);
+        let out = core(py.detach(|| batch.planner_actions(objective, gamma, &hz, value, idx.as_deref())))?;
         actions_to_py(py, &out, discrete)
     }
 

@@ -207,17 +207,19 @@ impl BatchSim {
         out.into_iter().collect() // the first error in sub-env order
     }
 
-    /// [`Sim::planner_action_horizon`] of sub-env `indices[j]` for every j (every sub-env with
-    /// `None`), in parallel on the batch's threads; the sub-envs are not changed. Results are
-    /// those of the one-sub-env call, whatever the number of threads.
+    /// [`Sim::planner_action_valued`] (with `value` `None`: [`Sim::planner_action_horizon`]) of
+    /// sub-env `indices[j]` for every j (every sub-env with `None`), in parallel on the batch's
+    /// threads; the sub-envs are not changed. Results are those of the one-sub-env call,
+    /// whatever the number of threads.
     pub fn planner_actions(
         &mut self,
         objective: &str,
         gamma: Option<f64>,
         hz: &HorizonConfig,
+        value: Option<&LeafValue>,
         indices: Option<&[usize]>,
     ) -> Result<Vec<Action>> {
-        self.plan_each(indices, |s| s.planner_action_horizon(objective, gamma, hz))
+        self.plan_each(indices, |s| s.planner_action_valued(objective, gamma, hz, value))
     }
 
     /// [`Sim::planner_leaves`] of sub-env `indices[j]` for every j (every sub-env with `None`),
@@ -280,18 +282,18 @@ mod tests {
         let seeds: Vec<u64> = (0..5).collect();
         for threads in 1..=3 {
             let mut b = BatchSim::new(scenario(), 5, Some(threads)).unwrap();
-            assert!(b.planner_actions("tgt", None, &hz, None).is_err(), "before reset");
+            assert!(b.planner_actions("tgt", None, &hz, None, None).is_err(), "before reset");
             b.reset(&seeds).unwrap();
             for obj in ["tgt", "tot"] {
                 let one: Vec<Action> =
                     (0..5).map(|i| b.sim(i).unwrap().planner_action_horizon(obj, None, &hz).unwrap()).collect();
-                assert_eq!(b.planner_actions(obj, None, &hz, None).unwrap(), one, "{obj}, {threads} threads");
-                let some = b.planner_actions(obj, None, &hz, Some(&[3, 1, 3])).unwrap();
+                assert_eq!(b.planner_actions(obj, None, &hz, None, None).unwrap(), one, "{obj}, {threads} threads");
+                let some = b.planner_actions(obj, None, &hz, None, Some(&[3, 1, 3])).unwrap();
                 assert_eq!(some, vec![one[3], one[1], one[3]]);
             }
-            let err = b.planner_actions("tgt", None, &hz, Some(&[0, 5])).unwrap_err().to_string();
+            let err = b.planner_actions("tgt", None, &hz, None, Some(&[0, 5])).unwrap_err().to_string();
             assert!(err.contains("indices[1]"), "{err}");
-            assert!(b.planner_actions("best", None, &hz, None).is_err());
+            assert!(b.planner_actions("best", None, &hz, None, None).is_err());
         }
     }
 

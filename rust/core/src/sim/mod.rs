@@ -748,6 +748,22 @@ impl Sim {
         Ok(action_for_control(&self.scenario, u))
     }
 
+    /// [`Sim::planner_action_horizon`], or with a leaf `value` the action of the search that
+    /// adds it to the final paths' objectives ([`Sim::planner_leaves`]'s): the one entry of
+    /// the bindings and the batch, so that "value or not" is decided here once.
+    pub fn planner_action_valued(
+        &self,
+        objective: &str,
+        gamma: Option<f64>,
+        hz: &HorizonConfig,
+        value: Option<&LeafValue>,
+    ) -> Result<Action> {
+        match value {
+            None => self.planner_action_horizon(objective, gamma, hz),
+            Some(v) => Ok(self.planner_leaves(objective, gamma, hz, Some(v))?.0),
+        }
+    }
+
     /// The planner's view of the current state (the robot's belief, read at truth-cell centres)
     /// and the named objective; `"tot"` with `gamma` `None` takes the scenario's gamma(t).
     fn plan_context(&self, objective: &str, gamma: Option<f64>) -> Result<(PlanContext<'_>, Objective)> {
