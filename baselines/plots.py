@@ -3,8 +3,8 @@
 - :func:`plot_series`: a per-step trace (tr P(t|t), ANMSE) against time, one line per policy with its 95 %
   bootstrap band over seeds.
 - :func:`plot_trajectories`: one panel per policy on the same seed: the true SNR map (viridis) with the
-  threshold contour, the robot's path (start and end marked; a team's record: every robot's, in
-  :data:`ROBOT_COLORS`), the true target path and the base station.
+  threshold contour (white, dotted: unlike robot 0's solid white path), the robot's path (start and end marked;
+  a team's record: every robot's, in :data:`ROBOT_COLORS`), the true target path and the base station.
 
 Colours, line styles and the figure canvas are those of :mod:`baselines.style`.
 """
@@ -103,7 +103,7 @@ def plot_trajectories(records: Mapping[str, EpisodeRecord], title: str = "") -> 
                 levels=[world.threshold_db],
                 colors="white",
                 linewidths=1.0,
-                linestyles="solid",
+                linestyles="dotted",
                 origin="lower",
                 extent=extent,
             )

@@ -389,9 +389,9 @@ fn search(
                 }
                 let first = if h == 0 { child.control } else { parent.first };
                 let info = match leaf {
-                    Some(_) => expected_info_step(
+                    Some(l) => expected_info_step(
                         &a,
-                        &leaf.map_or([[0.0; 2]; 2], |l| l.process_cov),
+                        &l.process_cov,
                         &parent.info,
                         table.p_connected[child.cell],
                         &ctx.sensing.noise_info(child.pos, *target),
