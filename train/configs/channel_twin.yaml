@@ -1,8 +1,11 @@
 # Residual PPO over the non-myopic planner (J_chnl over H=12 steps, B=16; the best baseline on ChannelLearning-v0)
 # with planner twins, ChannelLearning-v0 (paper_learning). The agent sees the planner's action ("planner" entry)
 # and adds 0.5 x its own output; the action head starts at zero, so the agent starts as the planner.
-# Reward "realized": the decrease of the realised mean squared prediction error / alpha (its sum is the metric,
-# the final ANMSE, up to a constant), minus that of a twin env on the same seed that follows the planner.
+# Reward "realized": the decrease of the realised mean squared prediction error / alpha, minus that of a twin env on
+# the same seed that follows the planner. Its sum is the final *realised* ANMSE (info["anmse_realized"]) up to a
+# constant, not the reported metric: the final ANMSE of the evaluation (info["anmse"], Sec. II-C) is variance-based,
+# sum sigma^2(q) / sum Y(q)^2, whose return is the "expected" reward's (channel_ppo.yaml). The committed agent was
+# trained on this reward (a finding of a later review; kept as it was trained).
 commaware/ChannelLearning-v0:
   n_envs: 8
   n_timesteps: 102400
