@@ -11,7 +11,9 @@ Policies:
 
 - ``<team>:<objective>``: the Rust team planner (``TeamEnv.planner_actions``): ``team`` ``independent`` (each
   robot blind to the others) or ``sequential`` (robots choose in turn), ``objective`` a ``planner_action``
-  objective or ``trace_p`` (the team's A-optimal objective);
+  objective or ``trace_p`` (the team's A-optimal objective); options follow: ``<team>:<objective>:horizon=H,
+  beam_width=B`` (the receding-horizon planners: ``independent`` with any objective, ``sequential:trace_p``
+  the receding-horizon team planner; default H = 1, the greedy planners), ``gamma=G`` (``tot``);
 - ``random``: uniform actions (seeded from the episode seed);
 - ``team_sb3:PATH``: a shared-parameter SB3 agent (an agent folder of ``train.team``, or its ``model.zip``): one
   policy, every robot from its own observation;
@@ -43,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from baselines.evaluate import Evaluation, _versions, summarize, write_record, write_results
+from baselines.policies import parse_value, split_policy_list
 from baselines.runner import EpisodeRecord, _world
 from baselines.seeds import get_split
 from baselines.stats import BOOTSTRAP_SEED, N_RESAMPLES
@@ -68,15 +71,38 @@ def env_id_of(task: str) -> str:
     return "commaware.team.learning" if task == "channel_learning" else "commaware.team.tracking"
 
 
+#: The options of a ``<team>:<objective>`` planner (``planner_actions``' keywords).
+PLANNER_OPTIONS = ("horizon", "beam_width", "gamma")
+
+
 class _Planner:
-    def __init__(self, team: str, objective: str):
-        self.team, self.objective = team, objective
+    def __init__(self, team: str, objective: str, options: Mapping[str, Any]):
+        self.team, self.objective, self.options = team, objective, dict(options)
 
     def reset(self, seed: int) -> None:
         pass
 
     def actions(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
-        return env.planner_actions(self.team, self.objective)
+        return env.planner_actions(self.team, self.objective, **self.options)
+
+
+def _planner_options(spec: str, text: str) -> dict[str, Any]:
+    """The ``key=value`` options of a planner spec (``horizon=8,beam_width=16``); ``ValueError`` naming a bad one."""
+    options: dict[str, Any] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or key not in PLANNER_OPTIONS:
+            raise ValueError(f"invalid option {item!r} of policy {spec!r}: key=value with key in {PLANNER_OPTIONS}")
+        v = parse_value(value)
+        if key == "gamma":
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"invalid gamma of policy {spec!r}: a number, got {value!r}")
+            v = float(v)
+        elif isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"invalid {key} of policy {spec!r}: a positive integer, got {value!r}")
+        options[key] = v
+    return options
 
 
 class _Random:
@@ -148,12 +174,14 @@ def make_team_policy(spec: str, preset: str) -> Any:
     model = _agent_model(spec, preset)
     if model is not None:
         return TeamSB3Policy(model)
-    team, _, objective = spec.partition(":")
+    team, _, rest = spec.partition(":")
+    objective, _, options = rest.partition(":")
     if team not in TEAMS or not objective:
         raise ValueError(
-            f"invalid policy {spec!r}: <team>:<objective> with team in {TEAMS}, random, team_sb3:PATH or agent"
+            f"invalid policy {spec!r}: <team>:<objective>[:options] with team in {TEAMS}, random, team_sb3:PATH or "
+            "agent"
         )
-    return _Planner(team, objective)
+    return _Planner(team, objective, _planner_options(spec, options))
 
 
 def run_episode(
@@ -225,8 +253,8 @@ def evaluate(
     started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
     records: list[EpisodeRecord] = []
     wall: dict[str, float] = {}
-    for spec in policies:
-        policy = make_team_policy(spec, preset)
+    made = {spec: make_team_policy(spec, preset) for spec in policies}  # every spec checked before the first run
+    for spec, policy in made.items():
         t0 = time.perf_counter()
         records += [run_episode(env, policy, s, spec, preset, keep_world=s == seeds[0]) for s in seeds]
         wall[spec] = time.perf_counter() - t0
@@ -300,7 +328,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = evaluate(
             args.preset,
-            args.policies.split(","),
+            split_policy_list(args.policies),
             get_split(args.split).seeds(args.episodes),
             overrides,
             reference=args.reference,

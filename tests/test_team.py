@@ -76,7 +76,7 @@ def test_bad_input_raises_value_errors_naming_it():
     with pytest.raises(ValueError, match="team"):
         t.planner_actions("joint", "tgt")
     with pytest.raises(ValueError, match="horizon"):
-        t.planner_actions("sequential", "trace_p", horizon=4)
+        t.planner_actions("sequential", "chnl", horizon=4)
     env = tracking.parallel_env(max_cycles=2)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="missing"):

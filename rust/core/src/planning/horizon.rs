@@ -14,10 +14,11 @@
 
 use super::greedy::{Plan, PlannerConfig, candidate_controls, heading, plan, polar, step};
 use super::objectives::{Evaluator, Objective, PlanContext, max_info_trace};
-use super::value::{Leaf, LeafContext, expected_info_step, leaf_features};
+use super::value::{Leaf, LeafContext, add_scaled, expected_info_step, leaf_features, predicted_info, trace_inv2};
 use crate::error::{CoreError, Result, check_all_finite};
 use crate::geometry::{Point, Workspace};
 use crate::prediction::{ChannelPredictor, PathFactor, PointBelief};
+use crate::tracking::Mat2;
 use std::collections::HashMap;
 
 /// Configuration of the receding-horizon planner ([`plan_horizon`]).
@@ -99,6 +100,8 @@ struct Child {
     /// J_chnl only: where its solved covariances start in the step's scratch, and their |.|^2.
     solved: usize,
     sum_sq: f64,
+    /// [`TeamTrace`] only: the expected information J_h after this step [m^-2].
+    info: Mat2,
 }
 
 /// The belief points met by one decision (the truth cells' centres, [`PlanContext::cells`], or
@@ -209,7 +212,7 @@ pub fn plan_horizon(
     if hz.horizon == 1 {
         return plan(ctx, objective, &cfg);
     }
-    Ok(search(ctx, objective, &cfg, &hz, None)?.0)
+    Ok(search(ctx, objective, &cfg, &hz, None, None)?.0)
 }
 
 /// [`plan_horizon`] that also returns its final paths ([`Leaf`], in beam order) with their
@@ -242,23 +245,89 @@ pub fn plan_horizon_leaves(
     {
         check_all_finite(name, &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
     }
-    let (plan, leaves) = search(ctx, objective, &cfg, &hz, Some(leaf))?;
+    let (plan, leaves, _) = search(ctx, objective, &cfg, &hz, Some(leaf), None)?;
     let (leaves, chosen) = leaves.expect("a leaf context gives leaves");
     Ok((plan, leaves, chosen))
+}
+
+/// A path of a team robot: per step h = 1..H its position q^(h) [m] and its P(connected) there
+/// (from that robot's belief, at the belief point of q^(h)).
+pub type TeamPath = Vec<(Point, f64)>;
+
+/// The team's tracking objective along one robot's path ([`plan_horizon_trace_p`]): the
+/// filter's predicted information and process noise, and the other robots' paths to condition on.
+#[derive(Debug, Clone, Copy)]
+pub struct TeamTrace<'a> {
+    /// J_x(t+1|t) = (A J_x(t|t)^-1 A^T + Theta)^-1 [m^-2] (Eq. 16, first line; the filter's
+    /// `predicted_information`), the prediction of step 1.
+    pub predicted_info: Mat2,
+    /// Theta [m^2], the prediction of steps 2..H (with [`PlanContext::target_a`] as A).
+    pub process_cov: Mat2,
+    /// The other robots' H-step paths (each of length H), added in this order at every step.
+    pub others: &'a [TeamPath],
+}
+
+/// The receding-horizon planner of one team robot over the team's tracking objective: the
+/// beam search of [`plan_horizon`] (the same moves, beam, diversity rule and tie-breaking)
+/// over this robot's H-step paths q^(1..H), maximising
+///
+/// `sum over h = 1..H of -tr(J_h^-1)` [m^2],
+/// `J_h = J^(h|0) + sum_j p_j^(h) Lambda_j^-1(q_j^(h), x^(t+h|t)) + p^(h) Lambda^-1(q^(h), x^(t+h|t))`,
+///
+/// with `J^(1|0) = J_x(t+1|t)` and `J^(h|0) = (A J_(h-1)^-1 A^T + Theta)^-1` for h >= 2: the
+/// expected-information recursion (Eq. 16-18) with every robot's expected innovation p Lambda^-1
+/// added at each step (exact by linearity of expectation, whatever the correlation of the
+/// links), j over [`TeamTrace::others`]. -tr(J_h^-1) is minus a lower bound of E{tr P(t+h|t+h)}
+/// (Jensen); its sum over the horizon is the station's expected tr P summed over the next H
+/// steps. p^(h) = P(connected at q^(h)) from this belief ([`PlanContext::predictor`]), exact at
+/// every step by the tower property (as in [`plan_horizon`]); x^(t+h|t) = A^(h-1) x^(t+1|t).
+/// The step value depends on the path (through J_(h-1)), so the best-per-end-cell rule makes the
+/// search a heuristic (as with J_chnl). With H = 1 and `cfg.refine = false` it is the candidate
+/// scan of the greedy sequential team planner. Returns the plan (`Plan::value` the chosen
+/// path's sum) and the chosen path ([`TeamPath`], for the robots that plan after this one).
+pub fn plan_horizon_trace_p(
+    ctx: &PlanContext<'_>,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+    team: &TeamTrace<'_>,
+) -> Result<(Plan, TeamPath)> {
+    let cfg = cfg.validated()?;
+    let hz = hz.validated()?;
+    for (name, m) in [("predicted_info", team.predicted_info), ("process_cov", team.process_cov)] {
+        check_all_finite(name, &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
+    }
+    for (j, path) in team.others.iter().enumerate() {
+        if path.len() != hz.horizon {
+            return Err(CoreError::invalid(
+                "others",
+                format!("path {j} must have horizon = {} steps, got {}", hz.horizon, path.len()),
+            ));
+        }
+        for (q, p) in path {
+            check_all_finite("others", q)?;
+            if !(0.0..=1.0).contains(p) {
+                return Err(CoreError::invalid("others", format!("P(connected) must be in [0, 1], got {p}")));
+            }
+        }
+    }
+    let (plan, _, path) = search(ctx, Objective::Tgt, &cfg, &hz, None, Some(team))?;
+    Ok((plan, path))
 }
 
 /// The final paths and the index of the chosen one.
 type Leaves = (Vec<Leaf>, usize);
 
-/// The beam search of [`plan_horizon`] (validated `cfg`, `hz`, horizon >= 2), with the final
-/// paths' leaves when `leaf` is given.
+/// The beam search of [`plan_horizon`] (validated `cfg`, `hz`), with the final paths' leaves
+/// when `leaf` is given; with `team` (then `leaf` is `None`) the step value is
+/// [`plan_horizon_trace_p`]'s and the chosen path is returned (otherwise an empty path).
 fn search(
     ctx: &PlanContext<'_>,
     objective: Objective,
     cfg: &PlannerConfig,
     hz: &HorizonConfig,
     leaf: Option<&LeafContext<'_>>,
-) -> Result<(Plan, Option<Leaves>)> {
+    team: Option<&TeamTrace<'_>>,
+) -> Result<(Plan, Option<Leaves>, TeamPath)> {
     let (cfg, hz) = (*cfg, *hz);
     if objective == Objective::ChnlOptimal {
         return Err(CoreError::invalid(
@@ -300,6 +369,10 @@ fn search(
     // Per table index: the best child ending there in this step (usize::MAX: none yet).
     let mut best_at: Vec<usize> = Vec::new();
     let mut ends: Vec<usize> = Vec::new();
+    // With `team`: per beam path, J^(h|0) plus the other robots' terms of step h; per step, the
+    // kept children's (parent rank, position, belief point) to trace the chosen path back.
+    let mut bases: Vec<Mat2> = Vec::new();
+    let mut trail: Vec<Vec<(usize, Point, usize)>> = Vec::new();
     let mut evaluations = 0;
     for (h, target) in targets.iter().enumerate() {
         let controls = if h == 0 { &first_controls } else { &later_controls };
@@ -309,7 +382,16 @@ fn search(
                 let pos = step(node.pos, *u);
                 if ev.admissible(pos) {
                     let cell = table.index(pos);
-                    children.push(Child { parent, control, pos, cell, value: 0.0, solved: 0, sum_sq: 0.0 });
+                    children.push(Child {
+                        parent,
+                        control,
+                        pos,
+                        cell,
+                        value: 0.0,
+                        solved: 0,
+                        sum_sq: 0.0,
+                        info: [[0.0; 2]; 2],
+                    });
                 }
             }
         }
@@ -323,6 +405,17 @@ fn search(
             table.fetch(&ev, predictor)?;
         }
         solved.clear();
+        if let Some(tm) = team {
+            bases.clear();
+            for node in &beam {
+                let mut base = if h == 0 { tm.predicted_info } else { predicted_info(&a, &tm.process_cov, &node.info) };
+                for path in tm.others {
+                    let (q, p) = path[h];
+                    base = add_scaled(&base, &ctx.sensing.noise_info(q, *target), p);
+                }
+                bases.push(base);
+            }
+        }
         for child in &mut children {
             let parent = &beam[child.parent];
             let (p_connected, chnl_var) = if needs_belief {
@@ -347,7 +440,14 @@ fn search(
             } else {
                 (f64::NAN, f64::NAN)
             };
-            let v = ev.pointwise_connected(child.pos, *target, p_connected, chnl_var).normalized;
+            let v = match team {
+                Some(_) => {
+                    let lam_inv = ctx.sensing.noise_info(child.pos, *target);
+                    child.info = add_scaled(&bases[child.parent], &lam_inv, p_connected);
+                    -trace_inv2(&child.info)
+                }
+                None => ev.pointwise_connected(child.pos, *target, p_connected, chnl_var).normalized,
+            };
             if !v.is_finite() {
                 return Err(CoreError::InvalidState(format!("the objective is not finite at {:?}: {v}", child.pos)));
             }
@@ -375,6 +475,9 @@ fn search(
             kept.truncate(hz.beam_width);
         }
         kept.sort_unstable_by(order);
+        if team.is_some() {
+            trail.push(kept.iter().map(|&i| (children[i].parent, children[i].pos, children[i].cell)).collect());
+        }
         beam = kept
             .iter()
             .map(|&i| {
@@ -388,15 +491,16 @@ fn search(
                     predictor.extend_path_factor(&mut factor, child.cell, &table.beliefs[child.cell], c, child.sum_sq);
                 }
                 let first = if h == 0 { child.control } else { parent.first };
-                let info = match leaf {
-                    Some(_) => expected_info_step(
+                let info = match (leaf, team) {
+                    (Some(_), _) => expected_info_step(
                         &a,
                         &leaf.map_or([[0.0; 2]; 2], |l| l.process_cov),
                         &parent.info,
                         table.p_connected[child.cell],
                         &ctx.sensing.noise_info(child.pos, *target),
                     ),
-                    None => parent.info,
+                    (None, Some(_)) => child.info,
+                    (None, None) => parent.info,
                 };
                 PathNode { pos: child.pos, first, value: child.value, factor, cell: child.cell, info }
             })
@@ -405,7 +509,15 @@ fn search(
     let Some(leaf) = leaf else {
         let best = &beam[0];
         let u = first_controls[best.first];
-        return Ok((Plan { u, next: step(ctx.robot, u), value: best.value, candidate: best.first, evaluations }, None));
+        let mut path = vec![([0.0; 2], 0.0); trail.len()];
+        let mut rank = 0;
+        for (h, kept) in trail.iter().enumerate().rev() {
+            let (parent, pos, cell) = kept[rank];
+            path[h] = (pos, table.p_connected[cell]);
+            rank = parent;
+        }
+        let plan = Plan { u, next: step(ctx.robot, u), value: best.value, candidate: best.first, evaluations };
+        return Ok((plan, None, path));
     };
     let tr_max = max_info_trace(ctx.sensing);
     let x = targets[hz.horizon - 1];
@@ -437,7 +549,7 @@ fn search(
     let best = (1..leaves.len()).fold(0, |b, i| if leaves[i].score > leaves[b].score { i } else { b });
     let l = &leaves[best];
     let plan = Plan { u: l.u, next: step(ctx.robot, l.u), value: l.value, candidate: l.first, evaluations };
-    Ok((plan, Some((leaves, best))))
+    Ok((plan, Some((leaves, best)), Vec::new()))
 }
 
 #[cfg(test)]
@@ -445,7 +557,7 @@ mod reference;
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{COARSE, ctx, predictor, ws};
+    use super::super::fixtures::{COARSE, brute, ctx, predictor, ws};
     use super::*;
     use crate::planning::max_info_trace;
     use crate::prediction::{ChannelPredictor, PredictorConfig};
@@ -554,6 +666,112 @@ mod tests {
                 assert!(narrow.value <= plan.value * (1.0 + 1e-12), "{obj:?}");
             }
         }
+    }
+
+    #[test]
+    fn the_team_trace_objective_is_the_brute_force_over_two_step_paths() {
+        // H = 2 with a beam as wide as the first step's children is exhaustive (the first
+        // step's children all differ, the last step keeps the best): every path's value from
+        // scratch, the expected-information recursion by explicit inverses, J_1 = J_pred +
+        // others + p Lambda^-1, J_2 = (A J_1^-1 A^T + Theta)^-1 + others + p Lambda^-1.
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let cfg = PlannerConfig { u_max_m: 2.0, n_headings: 4, n_radii: 1, refine: false };
+        let a: Mat2 = [[0.9, -0.2], [0.25, 0.95]];
+        let theta: Mat2 = [[0.05, 0.01], [0.01, 0.04]];
+        let j_pred: Mat2 = [[3.0, 0.4], [0.4, 1.5]];
+        let (robot, x1) = ([24.0, 22.0], [27.0, 25.0]);
+        let x2 = [a[0][0] * x1[0] + a[0][1] * x1[1], a[1][0] * x1[0] + a[1][1] * x1[1]];
+        let p = predictor(false, 40);
+        let mut c = ctx(&ws, &p, &s, robot, Some(x1));
+        c.target_a = Some(a);
+        let add = |m: Mat2, b: Mat2, w: f64| {
+            [[m[0][0] + w * b[0][0], m[0][1] + w * b[0][1]], [m[1][0] + w * b[1][0], m[1][1] + w * b[1][1]]]
+        };
+        let other: TeamPath = vec![([30.0, 24.0], 0.7), ([31.0, 26.0], 0.9)];
+        for others in [vec![], vec![other]] {
+            let value = |path: &[Point]| {
+                let mut j = j_pred;
+                let mut v = 0.0;
+                for (h, (q, x)) in path.iter().zip([x1, x2]).enumerate() {
+                    if h > 0 {
+                        let pp = inv(j);
+                        let ap = [
+                            [a[0][0] * pp[0][0] + a[0][1] * pp[1][0], a[0][0] * pp[0][1] + a[0][1] * pp[1][1]],
+                            [a[1][0] * pp[0][0] + a[1][1] * pp[1][0], a[1][0] * pp[0][1] + a[1][1] * pp[1][1]],
+                        ];
+                        let mut pred = [[0.0; 2]; 2];
+                        for r in 0..2 {
+                            for k in 0..2 {
+                                pred[r][k] = ap[r][0] * a[k][0] + ap[r][1] * a[k][1] + theta[r][k];
+                            }
+                        }
+                        j = inv(pred);
+                    }
+                    for o in &others {
+                        let (qo, po): (Point, f64) = o[h];
+                        j = add(j, inv(s.noise_cov(qo, x)), po);
+                    }
+                    j = add(j, inv(s.noise_cov(*q, x)), p.connection_probability(*q, -55.0).unwrap());
+                    let pj = inv(j);
+                    v -= pj[0][0] + pj[1][1];
+                }
+                v
+            };
+            let paths = all_paths(robot, &cfg, 2);
+            let (best_i, best) = paths
+                .iter()
+                .enumerate()
+                .map(|(i, (_, q))| (i, value(q)))
+                .fold((usize::MAX, f64::NEG_INFINITY), |b, (i, v)| if v > b.1 { (i, v) } else { b });
+            let team = TeamTrace { predicted_info: j_pred, process_cov: theta, others: &others };
+            let hz = HorizonConfig { horizon: 2, beam_width: cfg.n_candidates() };
+            let (plan, path) = plan_horizon_trace_p(&c, &cfg, &hz, &team).unwrap();
+            assert_relative_eq!(plan.value, best, max_relative = 1e-10);
+            assert_eq!(plan.candidate, paths[best_i].0);
+            let got: Vec<Point> = path.iter().map(|(q, _)| *q).collect();
+            assert_eq!(got, paths[best_i].1);
+            for (q, pc) in &path {
+                assert_relative_eq!(*pc, p.connection_probability(*q, -55.0).unwrap(), max_relative = 1e-10);
+            }
+            assert_eq!(plan.next, path[0].0);
+        }
+        // Bad input names its parameter.
+        let short: Vec<TeamPath> = vec![vec![([30.0, 24.0], 0.7)]];
+        let bad_p: Vec<TeamPath> = vec![vec![([30.0, 24.0], 1.5), ([30.0, 24.0], 0.5)]];
+        let hz = HorizonConfig { horizon: 2, beam_width: 4 };
+        for (others, pi, name) in [
+            (&short, j_pred, "others"),
+            (&bad_p, j_pred, "others"),
+            (&Vec::new(), [[f64::NAN, 0.0], [0.0, 1.0]], "predicted_info"),
+        ] {
+            let team = TeamTrace { predicted_info: pi, process_cov: theta, others };
+            let e = plan_horizon_trace_p(&c, &cfg, &hz, &team).unwrap_err();
+            assert!(matches!(&e, CoreError::InvalidParameter { name: n, .. } if n == name), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_team_trace_search_at_horizon_one_is_the_candidate_scan() {
+        // H = 1: the value of each first move is -tr((J_pred + others + p Lambda^-1)^-1), the
+        // sequential greedy team objective, and the plan is its argmax over the candidates.
+        let ws = ws();
+        let s = SensingModel::DEFAULT;
+        let p = predictor(false, 40);
+        let (robot, x1) = ([24.0, 22.0], [27.0, 25.0]);
+        let c = ctx(&ws, &p, &s, robot, Some(x1));
+        let j_pred: Mat2 = [[3.0, 0.4], [0.4, 1.5]];
+        let others: Vec<TeamPath> = vec![vec![([30.0, 24.0], 0.7)]];
+        let team = TeamTrace { predicted_info: j_pred, process_cov: [[0.04, 0.0], [0.0, 0.04]], others: &others };
+        let (plan, path) =
+            plan_horizon_trace_p(&c, &COARSE, &HorizonConfig { horizon: 1, beam_width: 1 }, &team).unwrap();
+        let base = add_scaled(&j_pred, &s.noise_info([30.0, 24.0], x1), 0.7);
+        let (i, best) = brute(&ws, robot, |q| {
+            -trace_inv2(&add_scaled(&base, &s.noise_info(q, x1), p.connection_probability(q, -55.0).unwrap()))
+        });
+        assert_eq!(plan.candidate, i);
+        assert_relative_eq!(plan.value, best, max_relative = 1e-12);
+        assert_eq!(path.len(), 1);
     }
 
     #[test]

@@ -205,6 +205,11 @@ pub struct Leaf {
 
 /// (A J^-1 A^T + Theta)^-1 + p Lambda^-1, the expected information one step on (Eq. 16-18).
 pub(super) fn expected_info_step(a: &Mat2, theta: &Mat2, j: &Mat2, p: f64, lam_inv: &Mat2) -> Mat2 {
+    add_scaled(&predicted_info(a, theta, j), lam_inv, p)
+}
+
+/// (A J^-1 A^T + Theta)^-1, the information one prediction step on (Eq. 16, first line) [m^-2].
+pub(crate) fn predicted_info(a: &Mat2, theta: &Mat2, j: &Mat2) -> Mat2 {
     let p_prev = inv2(j);
     let ap = mul2(a, &p_prev);
     let mut pred = mul2(&ap, &[[a[0][0], a[1][0]], [a[0][1], a[1][1]]]);
@@ -213,15 +218,16 @@ pub(super) fn expected_info_step(a: &Mat2, theta: &Mat2, j: &Mat2, p: f64, lam_i
             *v += theta[r][c];
         }
     }
-    let jp = inv2(&pred);
-    [
-        [jp[0][0] + p * lam_inv[0][0], jp[0][1] + p * lam_inv[0][1]],
-        [jp[1][0] + p * lam_inv[1][0], jp[1][1] + p * lam_inv[1][1]],
-    ]
+    inv2(&pred)
 }
 
-/// tr M^-1 of a 2x2 matrix [m^2 for an information].
-pub(super) fn trace_inv2(m: &Mat2) -> f64 {
+/// `m + s b` of 2x2 matrices (an information plus `s` times an observation's, Eq. 17-18).
+pub(crate) fn add_scaled(m: &Mat2, b: &Mat2, s: f64) -> Mat2 {
+    [[m[0][0] + s * b[0][0], m[0][1] + s * b[0][1]], [m[1][0] + s * b[1][0], m[1][1] + s * b[1][1]]]
+}
+
+/// tr M^-1 of a 2x2 matrix, `tr M / det M` [m^2 for an information].
+pub(crate) fn trace_inv2(m: &Mat2) -> f64 {
     (m[0][0] + m[1][1]) / (m[0][0] * m[1][1] - m[0][1] * m[1][0])
 }
 

@@ -1,10 +1,11 @@
 //! The team's baseline planners: every robot decides from its own belief (the station's plus
-//! its backlog, module docs of [`super`]), one step at a time.
+//! its backlog, module docs of [`super`]), replanning every step.
 //!
 //! | planner | robot i maximises | knows of the others |
 //! |---|---|---|
 //! | [`TeamPlanner::Independent`] | the single-robot objective (`planning::plan_horizon`, any objective and horizon) | nothing |
 //! | [`TeamPlanner::Sequential`] | the team objective given robots 0..i-1's chosen next positions | their next positions and P(connected) |
+//! | [`TeamPlanner::Sequential`], `"trace_p"`, horizon H > 1 | the team objective summed over H steps given robots 0..i-1's chosen H-step paths (`planning::plan_horizon_trace_p`) | their H-step paths and P(connected) along them |
 //!
 //! The objective `"trace_p"` is the team's: minus tr(E{J_x(t+1|t+1)}^-1) [m^2] with
 //! `E{J(t+1|t+1)} = J(t+1|t) + sum_j p_j Lambda_j^-1(q_j, x^(t+1|t))` (Eq. 17-18 summed over
@@ -19,15 +20,28 @@
 //! Sequential `"chnl"` and `"tot"` score J_chnl as the variance at the candidate *after* the
 //! earlier robots' chosen cells are measured (`ChannelPredictor::variance_after_path`: kriging
 //! variances do not depend on the values, so this is exact); `"tgt"` and `"unaware"` add over
-//! the robots and are the independent planner's. Sequential planning is greedy (horizon 1).
+//! the robots and are the independent planner's; sequential planning with them is greedy
+//! (horizon 1).
+//!
+//! **The receding-horizon team planner** (`"trace_p"` with horizon H > 1): in robot order, robot
+//! i runs the beam search of the single-robot planner over its own H-step paths, scoring
+//! `sum over h = 1..H of -tr(J_h^-1)` with `J_h = (A J_(h-1)^-1 A^T + Theta)^-1 + sum_j p_j^(h)
+//! Lambda_j^-1(q_j^(h), x^(t+h|t))` (Eq. 16-18 summed over robots j <= i, J_0 = J_x(t|t), the
+//! prediction of step 1 the filter's J_x(t+1|t)), p_j^(h) from robot j's belief at its planned
+//! cell: j < i over the earlier robots' chosen paths (`Sequential`), j = i only (`Independent`).
+//! Each robot takes the first move of its path; every robot replans at the next step. With
+//! H = 1 the planners are the greedy ones above, bit for bit.
 use super::Team;
 use crate::channel::MIN_BS_DISTANCE_M;
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, dist};
-use crate::planning::{self, HorizonConfig, Objective, PlanContext, greedy_batch, max_info_trace};
+use crate::planning::value::{add_scaled, trace_inv2};
+use crate::planning::{
+    self, HorizonConfig, Objective, PlanContext, TeamPath, TeamTrace, greedy_batch, max_info_trace,
+    plan_horizon_trace_p,
+};
 use crate::prediction::{ChannelPredictor, probability_above};
 use crate::sim::{Action, action_for_control};
-use crate::tracking::Mat2;
 
 /// How the robots of a team plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -49,21 +63,13 @@ impl TeamPlanner {
     }
 }
 
-/// `tr(M^-1)` of a symmetric 2x2 matrix, `tr M / det M`.
-fn trace_inv(m: &Mat2) -> f64 {
-    (m[0][0] + m[1][1]) / (m[0][0] * m[1][1] - m[0][1] * m[1][0])
-}
-
-fn add_scaled(a: &Mat2, b: &Mat2, s: f64) -> Mat2 {
-    [[a[0][0] + s * b[0][0], a[0][1] + s * b[0][1]], [a[1][0] + s * b[1][0], a[1][1] + s * b[1][1]]]
-}
-
 impl Team {
     /// Every robot's action from `planner` with `objective` (a `planning::Objective` name, or
     /// `"trace_p"`, module docs); `"tot"` takes `gamma` or the scenario's gamma(t); `hz` the
-    /// receding-horizon settings of the independent planner (sequential and `"trace_p"`:
-    /// horizon 1 only). With `Independent` robot i's action is `Sim::planner_action_horizon`'s
-    /// on its belief (N = 1: `Sim`'s, bit for bit).
+    /// receding-horizon settings (horizon > 1: the independent single-robot planners, and
+    /// `"trace_p"`'s receding-horizon team planner, module docs; sequential with another
+    /// objective: horizon 1 only). With `Independent` and a single-robot objective robot i's
+    /// action is `Sim::planner_action_horizon`'s on its belief (N = 1: `Sim`'s, bit for bit).
     pub fn planner_actions(
         &self,
         planner: TeamPlanner,
@@ -86,7 +92,7 @@ impl Team {
         let single = if trace_p { None } else { Some(Objective::from_name(objective, gamma)?) };
         let sequential = planner == TeamPlanner::Sequential
             && matches!(single, None | Some(Objective::Chnl | Objective::Tot { .. }));
-        if (sequential || trace_p) && hz.horizon != 1 {
+        if sequential && !trace_p && hz.horizon != 1 {
             return Err(CoreError::invalid(
                 "horizon",
                 format!("the {objective:?} team planner is greedy: horizon must be 1, got {}", hz.horizon),
@@ -97,12 +103,15 @@ impl Team {
         }
         let x_pred = ep.kf.predict().0;
         let j_pred = ep.kf.predicted_information();
+        let (target_a, process_cov, _) = s.target_matrices();
         let tr_max = max_info_trace(&sim.sensing);
         let bs = s.base_station;
         let admissible = |q: Point| sim.truth_ws.is_free(q) && dist(q, bs) >= MIN_BS_DISTANCE_M;
         let centre = |q: Point| sim.truth_ws.cell_center(sim.truth_cell(q));
         // Robots 0..i-1's chosen next positions and their connection probabilities.
         let mut chosen: Vec<(Point, f64)> = Vec::with_capacity(self.n_robots());
+        // With "trace_p" and horizon > 1: robots 0..i-1's chosen H-step paths (sequential only).
+        let mut paths: Vec<TeamPath> = Vec::with_capacity(self.n_robots());
         let mut out = Vec::with_capacity(self.n_robots());
         for i in 0..self.n_robots() {
             let (belief, _) = ep.belief(i);
@@ -112,7 +121,23 @@ impl Team {
                 let (mean, var) = pred.predict_many(&cs)?;
                 Ok(mean.iter().zip(&var).map(|(m, v)| probability_above(*m, *v, s.threshold_db)).collect())
             };
-            let u = if trace_p {
+            let ctx = PlanContext {
+                workspace: &sim.truth_ws,
+                predictor: belief,
+                robot,
+                target_pred: Some(x_pred),
+                sensing: &sim.sensing,
+                threshold_db: s.threshold_db,
+                cells: Some(&sim.truth_ws),
+                target_a: Some(target_a),
+            };
+            let u = if trace_p && hz.horizon > 1 {
+                let others = if planner == TeamPlanner::Sequential { &paths[..] } else { &[] };
+                let team = TeamTrace { predicted_info: j_pred, process_cov, others };
+                let (plan, path) = plan_horizon_trace_p(&ctx, &sim.planner, &hz, &team)?;
+                paths.push(path);
+                plan.u
+            } else if trace_p {
                 let mut base = j_pred;
                 if planner == TeamPlanner::Sequential {
                     for &(q, p) in &chosen {
@@ -124,7 +149,7 @@ impl Team {
                     Ok(qs
                         .iter()
                         .zip(&p)
-                        .map(|(q, p)| -trace_inv(&add_scaled(&base, &sim.sensing.noise_info(*q, x_pred), *p)))
+                        .map(|(q, p)| -trace_inv2(&add_scaled(&base, &sim.sensing.noise_info(*q, x_pred), *p)))
                         .collect())
                 })?
                 .u
@@ -156,16 +181,6 @@ impl Team {
                 })?
                 .u
             } else {
-                let ctx = PlanContext {
-                    workspace: &sim.truth_ws,
-                    predictor: belief,
-                    robot,
-                    target_pred: Some(x_pred),
-                    sensing: &sim.sensing,
-                    threshold_db: s.threshold_db,
-                    cells: Some(&sim.truth_ws),
-                    target_a: Some(s.target_matrices().0),
-                };
                 planning::plan_horizon(&ctx, single.expect("not trace_p"), &sim.planner, &hz)?.u
             };
             let next = [robot[0] + u[0], robot[1] + u[1]];

@@ -268,7 +268,7 @@ fn bad_input_is_an_error_naming_it() {
     let e = team.planner_actions(TeamPlanner::Independent, "best", None, &hz).unwrap_err();
     assert!(e.to_string().contains("objective"), "{e}");
     let e = team
-        .planner_actions(TeamPlanner::Sequential, "trace_p", None, &HorizonConfig { horizon: 3, beam_width: 2 })
+        .planner_actions(TeamPlanner::Sequential, "chnl", None, &HorizonConfig { horizon: 3, beam_width: 2 })
         .unwrap_err();
     assert!(e.to_string().contains("horizon"), "{e}");
     assert!(TeamPlanner::from_name("joint").unwrap_err().to_string().contains("team"));
