@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import itertools
 
+import commaware
 import numpy as np
 import pytest
-
-import commaware
 
 SMALL = {"map_shape": 8, "x": (0.0, 20.0), "y": (0.0, 20.0), "base_station": (14.1, 14.1), "prior_fraction": 0.02}
 # Five moves (stay + 4 headings of u_max = 1 m), no refinement; every packet received (p = 1).
@@ -45,7 +44,7 @@ def _oracle(team: commaware.Team, sequential: bool) -> list[np.ndarray]:
         best, best_path = -np.inf, None
         for u1, u2 in itertools.product(moves, moves):
             path = [q + u1, q + u1 + u2]
-            if not all(0 <= c <= 20 for pt in path for c in pt) or any(np.hypot(*(pt - (14.1, 14.1))) < 0.5 for pt in path):
+            if not all(0 <= c <= 20 for pt in path for c in pt):  # the robots stay far from q_b here
                 continue
             j, v = j_pred, 0.0
             for h in range(2):
@@ -66,7 +65,8 @@ def _oracle(team: commaware.Team, sequential: bool) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("planner", ["sequential", "independent"])
 def test_two_step_team_plans_are_the_enumerated_best(planner):
-    team = commaware.Team("paper_tracking", n_robots=2, robot_starts=[(7.0, 12.0), (7.0, 12.3)], **SMALL, **TINY, **TARGET)
+    starts = [(7.0, 12.0), (7.0, 12.3)]
+    team = commaware.Team("paper_tracking", n_robots=2, robot_starts=starts, **SMALL, **TINY, **TARGET)
     team.reset(1)
     rng = np.random.default_rng(0)
     differ = 0

@@ -154,7 +154,8 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
 
     def planner_actions(self, team: str, objective: str, **kwargs: Any) -> dict[str, Any]:
         """The Rust team planner's actions by agent: ``team`` ``"independent"`` or ``"sequential"``, ``objective`` a
-        ``planner_action`` objective or ``"trace_p"`` (``commaware_core::team::planning``)."""
+        ``planner_action`` objective or ``"trace_p"``; ``horizon``, ``beam_width``: the receding-horizon planners
+        (``"trace_p"`` with ``horizon`` > 1: the receding-horizon team planner; ``commaware_core::team::planning``)."""
         a = self._team.planner_actions(team, objective, **kwargs)
         return {x: (int(a[i]) if self._discrete else a[i]) for i, x in enumerate(self.possible_agents)}
 

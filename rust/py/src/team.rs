@@ -157,8 +157,9 @@ impl PyTeam {
     }
 
     /// Every robot's planner action: `team` `"independent"` or `"sequential"`, `objective` a
-    /// `planner_action` objective or `"trace_p"` (the team's A-optimal objective); float32 (N, 2)
-    /// or int64 (N,).
+    /// `planner_action` objective or `"trace_p"` (the team's A-optimal objective); `horizon` > 1
+    /// (with `beam_width`): the receding-horizon planners (`"trace_p"`: the team's, robots in turn
+    /// conditioning on the earlier robots' H-step paths when sequential); float32 (N, 2) or int64 (N,).
     #[pyo3(signature = (team, objective, gamma = None, horizon = None, beam_width = None))]
     fn planner_actions<'py>(
         slf: &Bound<'py, Self>,

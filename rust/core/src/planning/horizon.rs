@@ -8,6 +8,7 @@
 //! | sigma^2_dB(p_h \| path's earlier points) (J_chnl along the path) | `ChannelPredictor::variance_after_path` | dB^2 |
 //! | Prob{connected at p_h} = Q((T - mean) / sd) of the current belief (J_tgt along the path) | `objectives::Evaluator` | - |
 //! | value of a path: sum over h = 1..H of the normalised step values | [`Plan::value`] | - |
+//! | a team robot's path: sum over h of -tr(J_h^-1), J_h the expected information (Eq. 16-18 over the robots) | [`plan_horizon_trace_p`], [`TeamTrace`] | m^2 |
 //!
 //! See [`plan_horizon`] for why both terms are exact along a path, the move set and the beam's
 //! tie-breaking; `H = 1` is the greedy planner ([`plan`]).

@@ -5,7 +5,7 @@
 //! |---|---|---|
 //! | [`objectives`] | Eq. 12, 19, 21, Sec. III-A | J_chnl, J_tgt, J_tot, gamma(t), the unaware and optimal channel-learning objectives, [`PlanContext`] |
 //! | [`greedy`] | Eq. 13, 20, 21 | one step: argmax over candidate controls in U, refined ([`plan`], [`greedy`]) |
-//! | [`horizon`] | Eq. 12, 19, 21 over H steps | beam search over H-step paths ([`plan_horizon`]) |
+//! | [`horizon`] | Eq. 12, 19, 21 over H steps; Eq. 16-18 summed over a team | beam search over H-step paths ([`plan_horizon`]; a team robot's over the station's expected tr P, [`plan_horizon_trace_p`]) |
 //! | [`value`] | Eq. 16-19 at the leaf | a learned leaf value of the beam search: leaf features, an MLP from exported weights ([`LeafValue`]) |
 //! | [`lawnmower`] | - (a coverage baseline) | a boustrophedon sweep sized to the episode ([`Lawnmower`]) |
 //!

@@ -191,3 +191,60 @@ impl Team {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::TeamScenario;
+    use super::*;
+
+    /// The receding-horizon team planner is the composition of its pieces: robot 0 plans as if
+    /// alone (the independent planner's choice), robot 1 is `plan_horizon_trace_p` given robot
+    /// 0's chosen path; horizon 1 is the greedy team planner for any beam; replanned every step,
+    /// the same seed gives the same rollout.
+    #[test]
+    fn the_horizon_team_planner_conditions_robot_one_on_robot_zeros_path() {
+        let run = |seed: u64| {
+            let mut team = Team::new(TeamScenario::preset("team_tracking").unwrap()).unwrap();
+            team.reset(seed).unwrap();
+            let hz = HorizonConfig { horizon: 4, beam_width: 4 };
+            let mut out = Vec::new();
+            for _ in 0..12 {
+                let seq = team.planner_actions(TeamPlanner::Sequential, "trace_p", None, &hz).unwrap();
+                let ind = team.planner_actions(TeamPlanner::Independent, "trace_p", None, &hz).unwrap();
+                assert_eq!(seq[0], ind[0]);
+                let greedy = team.planner_actions(TeamPlanner::Sequential, "trace_p", None, &HorizonConfig::GREEDY);
+                for b in [1, 7] {
+                    let one = HorizonConfig { horizon: 1, beam_width: b };
+                    assert_eq!(
+                        team.planner_actions(TeamPlanner::Sequential, "trace_p", None, &one).unwrap(),
+                        *greedy.as_ref().unwrap()
+                    );
+                }
+                // Robot 1 by hand: robot 0's path, then robot 1's search given it.
+                let ep = team.ep.as_ref().unwrap();
+                let sim = &team.sim;
+                let (a, theta, _) = sim.scenario.target_matrices();
+                let ctx = |i: usize| PlanContext {
+                    workspace: &sim.truth_ws,
+                    predictor: ep.belief(i).0,
+                    robot: ep.robots[i].pos,
+                    target_pred: Some(ep.kf.predict().0),
+                    sensing: &sim.sensing,
+                    threshold_db: sim.scenario.threshold_db,
+                    cells: Some(&sim.truth_ws),
+                    target_a: Some(a),
+                };
+                let j = ep.kf.predicted_information();
+                let alone = TeamTrace { predicted_info: j, process_cov: theta, others: &[] };
+                let (_, path0) = plan_horizon_trace_p(&ctx(0), &sim.planner, &hz, &alone).unwrap();
+                let others = [path0];
+                let given = TeamTrace { predicted_info: j, process_cov: theta, others: &others };
+                let (plan1, _) = plan_horizon_trace_p(&ctx(1), &sim.planner, &hz, &given).unwrap();
+                assert_eq!(seq[1], action_for_control(&sim.scenario, plan1.u));
+                out.push((seq.clone(), team.step(&seq).unwrap()));
+            }
+            out
+        };
+        assert_eq!(run(2), run(2));
+    }
+}
