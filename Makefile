@@ -89,11 +89,17 @@ final-rows: setup-train
 # planners, and the committed team agent (train/agents/team/team_tracking). Each result file is written once.
 TEAM = $(PY) -m baselines.team --split test --no-plots
 TEAM_POLICIES = independent:tgt,independent:trace_p,sequential:trace_p
+# The receding-horizon team planner at the setting chosen on dev (H = 12, B = 16), with the two rows it is paired with.
+TEAM_HORIZON_POLICIES = independent:tgt,sequential:trace_p,sequential:trace_p:horizon=12,beam_width=16
 team-final-rows: setup-train
 	$(TEAM) --preset team_tracking --policies $(TEAM_POLICIES) --reference independent:tgt --episodes 200 \
 		--out runs/team_test/team_tracking --record docs/team_results/team_tracking_test.json
 	$(TEAM) --preset team_split --policies $(TEAM_POLICIES) --reference independent:tgt --episodes 60 \
 		--out runs/team_test/team_split --record docs/team_results/team_split_test.json
+	$(TEAM) --preset team_tracking --policies $(TEAM_HORIZON_POLICIES) --reference independent:tgt --episodes 200 \
+		--out runs/team_test/team_tracking_horizon --record docs/team_results/team_tracking_horizon_test.json
+	$(TEAM) --preset team_split --policies $(TEAM_HORIZON_POLICIES) --reference independent:tgt --episodes 60 \
+		--out runs/team_test/team_split_horizon --record docs/team_results/team_split_horizon_test.json
 	$(TEAM) --preset team_learning --n-robots 1 --policies independent:chnl --episodes 30 \
 		--out runs/team_test/team_learning_n1 --record docs/team_results/team_learning_n1_test.json
 	$(TEAM) --preset team_learning --policies independent:chnl,sequential:chnl --reference independent:chnl \
