@@ -2,8 +2,8 @@
 
 One episode per preset (``team_tracking``, ``team_split``; ``Team.reset(10000)``), driven by the sequential
 greedy ``trace_p`` planner; at every step each planner below decides on the same state (interleaved, so every
-planner meets the same beliefs), and the table gives the median and the 90th percentile over the steps. One
-process, one thread (``RAYON_NUM_THREADS=1``), through the bare binding.
+planner meets the same beliefs), and the table gives the median over the steps (on a loaded machine the upper
+percentiles are the scheduler's). One process, one thread (``RAYON_NUM_THREADS=1``), through the bare binding.
 """
 
 from __future__ import annotations
@@ -47,13 +47,11 @@ def run(quick: bool = False) -> str:
         lines += [
             f"`{preset}` ({len(t[PLANNERS[0][0]])} decisions):",
             "",
-            "| planner | median [ms] | 90th percentile [ms] | median / sequential greedy |",
-            "|---|---:|---:|---:|",
+            "| planner | median [ms] | median / sequential greedy |",
+            "|---|---:|---:|",
         ]
         for label, v in t.items():
-            lines.append(
-                f"| {label} | {1e3 * np.median(v):.2f} | {1e3 * np.percentile(v, 90):.2f} | {np.median(v) / ref:.2f} |"
-            )
+            lines.append(f"| {label} | {1e3 * np.median(v):.2f} | {np.median(v) / ref:.2f} |")
         lines.append("")
     return "\n".join(lines)
 
