@@ -85,6 +85,68 @@ def measure(threshold_db: float, quick: bool) -> list[tuple[int, int, float, flo
     return rows
 
 
+BATCH_MS = (4, 16)
+BATCH_STEPS = 40
+
+
+def _median_call(step, n_steps: int) -> float:
+    times = []
+    for _ in range(n_steps):
+        t0 = time.perf_counter()
+        step()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def _batch_row(m: int, reps: int, n_steps: int) -> tuple[int, float, float, float, float]:
+    import supersuit as ss
+    from commaware.team import TeamEnv
+    from commaware.team.vector import TeamVectorEnv
+
+    n = 2
+    rng = np.random.default_rng(0)
+    batch = _core.BatchTeam(m, "team_tracking", num_threads=1)
+    teams = [_core.Team("team_tracking") for _ in range(m)]
+    native = TeamVectorEnv(m, scenario="team_tracking", num_threads=1)
+    reference = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(TeamEnv(scenario="team_tracking")), m, num_cpus=0, base_class="gymnasium"
+    )
+    next_seeds = np.zeros(m, dtype=np.uint64)
+
+    def actions() -> np.ndarray:
+        return rng.uniform(-1, 1, size=(m * n, 2))
+
+    def loop() -> None:
+        a = actions()
+        for k, t in enumerate(teams):
+            t.step(a[k * n : (k + 1) * n])
+
+    calls = (
+        lambda: batch.step(actions(), next_seeds),
+        loop,
+        lambda: native.step(actions().astype(np.float32)),
+        lambda: reference.step(actions().astype(np.float32)),
+    )
+    best = [np.inf] * len(calls)
+    for r in range(reps):
+        seeds = np.arange(m, dtype=np.uint64) + 10 * r
+        batch.reset(seeds)
+        for k, t in enumerate(teams):
+            t.reset(int(seeds[k]))
+        native.reset(seed=r)
+        reference.reset(seed=r)
+        for j, call in enumerate(calls):
+            best[j] = min(best[j], _median_call(call, n_steps))
+    return (m, *(1e6 * b for b in best))
+
+
+def measure_batch(quick: bool) -> list[tuple[int, float, float, float, float]]:
+    """(M, BatchTeam.step, M x Team.step, TeamVectorEnv.step, SuperSuit's vector env step) [us] on ``team_tracking``
+    (2 robots, random moves), median of ``BATCH_STEPS`` steps after a reset, best of 3 (1 quick), one thread."""
+    reps, n_steps = (1, 10) if quick else (3, BATCH_STEPS)
+    return [_batch_row(m, reps, n_steps) for m in BATCH_MS]
+
+
 def run(quick: bool = False) -> str:
     os.environ.setdefault("RAYON_NUM_THREADS", "1")
     lines = [
@@ -103,6 +165,21 @@ def run(quick: bool = False) -> str:
         for n, k, team_us, single_us in measure(thr, quick):
             lines.append(f"| {n} | {k} | {team_us:,.0f} | {single_us:,.0f} | {team_us / single_us:.2f} |")
         lines.append("")
+    lines += [
+        "Many teams in one call (`BatchTeam`, one thread): M teams of `team_tracking` (2 robots, random moves), the "
+        "median step of 40 after a reset, best of 3: the bindings (`BatchTeam.step` against M `Team.step` calls from "
+        "Python) and the vector envs of training (`commaware.team.vector.TeamVectorEnv` against SuperSuit's "
+        "`concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(TeamEnv))`, the same steps).",
+        "",
+        "| M teams | `BatchTeam.step` [us] | M x `Team.step` [us] | ratio | `TeamVectorEnv.step` [us] | SuperSuit [us] "
+        "| ratio |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for m, b, loop, native, ref in measure_batch(quick):
+        lines.append(
+            f"| {m} | {b:,.0f} | {loop:,.0f} | {loop / b:.2f} | {native:,.0f} | {ref:,.0f} | {ref / native:.2f} |"
+        )
+    lines.append("")
     return "\n".join(lines)
 
 

@@ -168,9 +168,10 @@ def test_rgb_array_frames_show_every_robot_and_change_as_they_move():
 
 
 @pytest.mark.slow
-def test_shared_parameter_ppo_trains_through_supersuit_and_resumes(tmp_path):
-    """A few thousand robot steps of real SB3 PPO on SuperSuit's vector env of the team (no mocks): checkpoints
-    that load and act, the same seed the same weights, and --resume to a longer total."""
+def test_shared_parameter_ppo_trains_on_the_native_and_supersuit_vector_envs_alike_and_resumes(tmp_path):
+    """A few thousand robot steps of real SB3 PPO on the native vector env of the team (no mocks): checkpoints
+    that load and act, the same seed the same weights (SuperSuit's vector env too), and --resume to a longer
+    total."""
     pytest.importorskip("supersuit")
     import json
 
@@ -185,8 +186,10 @@ def test_shared_parameter_ppo_trains_through_supersuit_and_resumes(tmp_path):
     assert summary["num_timesteps"] == 2048 and summary["n_robots"] == 2
     assert sorted(int(p.name) for p in (tmp_path / "a" / "checkpoints").iterdir()) == [1024, 2048]
     team_train.train(tmp_path / "b", 2048, **kw)
-    weights = [team_eval.TeamSB3Policy(tmp_path / r / "checkpoints" / "2048").model.policy.state_dict() for r in "ab"]
-    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    # SuperSuit's vector env gives the native one's steps, so the same weights.
+    team_train.train(tmp_path / "c", 2048, vec="supersuit", **kw)
+    weights = [team_eval.TeamSB3Policy(tmp_path / r / "checkpoints" / "2048").model.policy.state_dict() for r in "abc"]
+    assert all(torch.equal(weights[0][k], w[k]) for w in weights[1:] for k in weights[0])
     res = team_eval.evaluate(
         "team_tracking", [f"team_sb3:{tmp_path / 'a' / 'checkpoints' / '2048'}"], [10_000], small, plots=False
     )

@@ -1,8 +1,10 @@
 """Shared-parameter PPO for a team (issue 20): ``python -m train.team --out DIR [--total-timesteps N] [--resume]``.
 
-SuperSuit turns the PettingZoo team env (:mod:`commaware.team`) into an SB3 vector env whose sub-envs are the
-robots: ``pettingzoo_env_to_vec_env_v1`` makes one team's N robots N sub-envs, ``concat_vec_envs_v1`` joins
-``n_teams`` teams. One policy acts for every robot (shared parameters), each from its own observation (its
+The vector env's sub-envs are the robots: :class:`commaware.team.vector.TeamVectorEnv` steps the ``n_teams`` teams
+in Rust in one call (``commaware._core.BatchTeam``), and gives step for step what SuperSuit builds from the
+PettingZoo env (``pettingzoo_env_to_vec_env_v1`` makes one team's N robots N sub-envs, ``concat_vec_envs_v1``
+joins ``n_teams`` teams; a test), so ``--vec supersuit`` (the Python loop over teams and robots) trains the same
+weights, only slower. One policy acts for every robot (shared parameters), each from its own observation (its
 belief's maps, the station's target estimate relative to it, the others' positions); every robot of a team gets
 the team's shared reward. The network and PPO settings are those of single-robot PPO from scratch
 (``train/configs/tracking_ppo.yaml``: MapCNN on the maps cropped to 33 x 33 cells around the robot, reward
@@ -31,7 +33,7 @@ from typing import Any
 from baselines.seeds import TRAIN
 from baselines.team import TEAM_AGENTS_DIR
 
-__all__ = ["HYPERPARAMS", "TEAM_AGENTS_DIR", "export", "main", "make_vec_env", "train"]
+__all__ = ["HYPERPARAMS", "TEAM_AGENTS_DIR", "VEC_ENVS", "export", "main", "make_vec_env", "train"]
 
 #: PPO's settings: train/configs/tracking_ppo.yaml's (n_steps per sub-env, i.e. per robot).
 HYPERPARAMS: dict[str, Any] = {
@@ -61,6 +63,9 @@ def _sb3_wrapper():
 
         def __init__(self, venv: Any):
             super().__init__(venv)
+            # SB3 wants one robot's spaces (TeamVectorEnv's single_*; SuperSuit's vector envs have only those).
+            self.observation_space = getattr(venv, "single_observation_space", venv.observation_space)
+            self.action_space = getattr(venv, "single_action_space", venv.action_space)
             self._seed: int | None = None
 
         def seed(self, seed: int | None = None) -> list[None]:
@@ -82,26 +87,38 @@ def _sb3_wrapper():
     return TeamVecEnv
 
 
-def make_vec_env(n_teams: int, seed: int, preset: str = "team_tracking", **overrides: Any):
-    """``n_teams`` teams of ``preset`` as one SB3 vector env of ``n_teams x N`` robots (SuperSuit), seeded
-    ``seed + k`` for team k at its first reset."""
-    import supersuit as ss
-    from commaware.team import TeamEnv
+#: The vector envs of ``make_vec_env`` (the same steps; ``native`` steps every team in one Rust call).
+VEC_ENVS = ("native", "supersuit")
 
+
+def make_vec_env(n_teams: int, seed: int, preset: str = "team_tracking", vec: str = "native", **overrides: Any):
+    """``n_teams`` teams of ``preset`` as one SB3 vector env of ``n_teams x N`` robots, seeded ``seed + k`` for team
+    k at its first reset: ``vec="native"`` (:class:`commaware.team.vector.TeamVectorEnv`) or ``"supersuit"``
+    (SuperSuit's vector env of the PettingZoo env; the same steps)."""
     if isinstance(n_teams, bool) or not isinstance(n_teams, int) or n_teams < 1:
         raise ValueError(f"invalid n_teams: a positive integer, got {n_teams!r}")
+    if vec not in VEC_ENVS:
+        raise ValueError(f"invalid vec: {vec!r}, expected one of {VEC_ENVS}")
     overrides.setdefault("task", "target_tracking")
-    env = TeamEnv(scenario=preset, **overrides)
-    venv = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), n_teams, num_cpus=0, base_class="gymnasium")
+    if vec == "native":
+        from commaware.team.vector import TeamVectorEnv
+
+        venv = TeamVectorEnv(n_teams, scenario=preset, **overrides)
+    else:
+        import supersuit as ss
+        from commaware.team import TeamEnv
+
+        env = TeamEnv(scenario=preset, **overrides)
+        venv = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), n_teams, num_cpus=0, base_class="gymnasium")
     out = _sb3_wrapper()(venv)
     out.seed(seed)
     return out
 
 
-def _build(preset: str, n_teams: int, seed: int, overrides: dict[str, Any], stats: Path | None):
+def _build(preset: str, n_teams: int, seed: int, overrides: dict[str, Any], stats: Path | None, vec: str):
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = VecMonitor(make_vec_env(n_teams, seed, preset, **overrides))
+    venv = VecMonitor(make_vec_env(n_teams, seed, preset, vec, **overrides))
     if stats is not None and stats.is_file():
         venv = VecNormalize.load(str(stats), venv)
         venv.training = True
@@ -125,6 +142,7 @@ def train(
     overrides: dict[str, Any] | None = None,
     log=print,
     command: str | None = None,
+    vec: str = "native",
 ) -> dict[str, Any]:
     """Trains (or resumes) shared-parameter PPO on ``preset`` into ``out`` (module docs); returns the summary."""
     import torch
@@ -149,7 +167,8 @@ def train(
     resumes = int(progress.get("resumes", -1)) + 1 if resume else 0
     seed_block = (seed + n_teams * resumes) % (TRAIN.stop - n_teams)
     out.mkdir(parents=True, exist_ok=True)
-    venv = _build(preset, n_teams, TRAIN.start + seed_block, overrides, last / "vecnormalize.pkl" if last else None)
+    stats = last / "vecnormalize.pkl" if last else None
+    venv = _build(preset, n_teams, TRAIN.start + seed_block, overrides, stats, vec)
     if last is not None:
         model = PPO.load(str(last / "model.zip"), env=venv, device="cpu")
         log(f"resumed from {last} at {model.num_timesteps} steps (seed block {resumes})")
@@ -250,6 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--checkpoint-freq", type=int, default=40_960)
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--vec", default="native", choices=VEC_ENVS, help="the vector env (the same steps, module docs)")
     ap.add_argument("--export", default=None, metavar="CHECKPOINT", help="export this checkpoint folder and exit")
     ap.add_argument("--name", default=None, help="the exported agent's folder name (with --export)")
     args = ap.parse_args(argv)
@@ -270,6 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         args.resume,
         log=log,
         command=command,
+        vec=args.vec,
     )
     return 0
 

@@ -478,6 +478,45 @@ class Team:
     def render_state(self) -> dict[str, Any]: ...
 
 @final
+class BatchTeam:
+    """``num_teams`` teams of one team scenario stepped in parallel (``commaware_core::team::BatchTeam``: rayon, GIL
+    released; team k equals one ``Team`` on the same seeds, bit for bit, for any ``num_threads``). Row ``k N + i``
+    of every per-robot output (and of ``actions``) is robot i of team k."""
+
+    def __new__(
+        cls, num_teams: int, preset: str = "team_tracking", num_threads: int | None = None, **overrides: Any
+    ) -> BatchTeam: ...
+    @property
+    def num_teams(self) -> int: ...
+    @property
+    def n_robots(self) -> int: ...
+    @property
+    def num_threads(self) -> int: ...
+    @property
+    def scenario(self) -> Scenario: ...
+    def t(self) -> NDArray[np.int64]: ...
+    def reset(
+        self, seeds: ArrayLike
+    ) -> tuple[dict[str, NDArray[np.float32]], dict[str, NDArray[Any]], dict[str, NDArray[Any]]]:
+        """``(obs, infos, team_infos)``: obs (M N, ...) with ``others`` (M N, N - 1, 2), infos (M N,) arrays, the
+        stations' infos (M,) arrays."""
+    def step(
+        self, actions: ArrayLike, next_seeds: ArrayLike
+    ) -> tuple[
+        dict[str, NDArray[np.float32]],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        dict[str, NDArray[Any]],
+        dict[str, NDArray[Any]],
+        list[tuple[int, dict[str, NDArray[np.float32]], dict[str, NDArray[Any]], dict[str, Any]]],
+    ]:
+        """``(obs, rewards (M,), terms (M N,), truncated (M,), infos, team_infos, finals)``; ``finals``: ``(k,
+        last_obs, last_infos, last_team_info)`` of each team whose episode ended (it was reset with
+        ``next_seeds[k]``)."""
+    def observation_bounds(self) -> dict[str, tuple[NDArray[np.float32], NDArray[np.float32]]]: ...
+
+@final
 class Lawnmower:
     """The lawnmower planner of ``num_envs`` robots of one scenario: a boustrophedon sweep sized to the
     episode (``max_episode_steps * u_max``), planned at each episode start (``time`` = 0)."""

@@ -253,7 +253,7 @@ pub(crate) fn info_dict<'py>(py: Python<'py>, i: &Info) -> PyResult<Bound<'py, P
 }
 
 /// The infos of a batch as a dict of (n,) arrays.
-fn info_arrays<'py>(py: Python<'py>, infos: &[&Info]) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn info_arrays<'py>(py: Python<'py>, infos: &[&Info]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let f = |g: fn(&Info) -> f64| PyArray1::from_vec(py, infos.iter().map(|i| g(i)).collect());
     let b = |g: fn(&Info) -> bool| PyArray1::from_vec(py, infos.iter().map(|i| g(i)).collect());

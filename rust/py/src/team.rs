@@ -1,15 +1,18 @@
 //! Bindings of `commaware_core::team`: `Team` (conversion only).
 
 use commaware_core::sim::{ActionType, Info};
-use commaware_core::team::{TEAM_KEYS, TEAM_PRESETS, Team, TeamInfo, TeamObservation, TeamPlanner, TeamScenario};
+use commaware_core::team::{
+    BatchTeam, TEAM_KEYS, TEAM_PRESETS, Team, TeamInfo, TeamObservation, TeamPlanner, TeamReset, TeamScenario,
+};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::convert;
 use crate::error::{Named, core, exclusive, shared};
 use crate::sim::{
-    ObsShapes, PyScenario, actions, actions_to_py, f32_array, from_value, horizon_config, info_dict, obs_dict,
-    render_state_dict, shapes, to_value,
+    ObsShapes, PyScenario, actions, actions_to_py, f32_array, from_value, horizon_config, info_arrays, info_dict,
+    obs_dict, render_state_dict, seeds, shapes, to_value,
 };
 
 fn team_scenario_from(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<TeamScenario> {
@@ -48,6 +51,18 @@ fn team_info<'py>(py: Python<'py>, t: &TeamInfo) -> PyResult<Bound<'py, PyDict>>
     d.set_item("prediction_mse", t.prediction_mse)?;
     d.set_item("n_measurements", t.n_measurements)?;
     d.set_item("n_received", t.n_received)?;
+    Ok(d)
+}
+
+/// `{key: (low, high)}` of one robot's observation of `team` (`others` included).
+fn bounds<'py>(py: Python<'py>, team: &Team) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for b in team.sim().observation_bounds() {
+        d.set_item(b.name, (f32_array(py, b.shape.clone(), b.low)?, f32_array(py, b.shape, b.high)?))?;
+    }
+    let m = 2 * (team.n_robots() - 1);
+    let shape = vec![team.n_robots() - 1, 2];
+    d.set_item("others", (f32_array(py, shape.clone(), vec![-1.0; m])?, f32_array(py, shape, vec![1.0; m])?))?;
     Ok(d)
 }
 
@@ -144,16 +159,7 @@ impl PyTeam {
 
     /// `{key: (low, high)}` of one robot's observation (`others` included).
     fn observation_bounds<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        let py = slf.py();
-        let this = shared(slf)?;
-        let d = PyDict::new(py);
-        for b in this.inner.sim().observation_bounds() {
-            d.set_item(b.name, (f32_array(py, b.shape.clone(), b.low)?, f32_array(py, b.shape, b.high)?))?;
-        }
-        let m = 2 * (this.inner.n_robots() - 1);
-        let shape = vec![this.inner.n_robots() - 1, 2];
-        d.set_item("others", (f32_array(py, shape.clone(), vec![-1.0; m])?, f32_array(py, shape, vec![1.0; m])?))?;
-        Ok(d)
+        bounds(slf.py(), &shared(slf)?.inner)
     }
 
     /// Every robot's planner action: `team` `"independent"` or `"sequential"`, `objective` a
@@ -214,6 +220,171 @@ impl PyTeam {
     }
 }
 
+/// The observations of many robots (teams in order, robots in order) as one batched dict: `Sim`'s
+/// keys with a leading (M N) axis plus `others` (M N, N - 1, 2).
+fn batch_obs<'py>(py: Python<'py>, obs: &[&TeamObservation], sh: &ObsShapes, n: usize) -> PyResult<Bound<'py, PyDict>> {
+    let single: Vec<_> = obs.iter().map(|o| &o.obs).collect();
+    let d = obs_dict(py, &single, sh)?;
+    let others: Vec<f32> = obs.iter().flat_map(|o| o.others.iter().copied()).collect();
+    d.set_item("others", f32_array(py, vec![obs.len(), n - 1, 2], others)?)?;
+    Ok(d)
+}
+
+/// The station's infos of many teams as a dict of (M,) arrays.
+fn team_info_arrays<'py>(py: Python<'py>, t: &[&TeamInfo]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let f = |g: fn(&TeamInfo) -> f64| PyArray1::from_vec(py, t.iter().map(|i| g(i)).collect());
+    let u = |g: fn(&TeamInfo) -> usize| PyArray1::from_vec(py, t.iter().map(|i| g(i) as i64).collect());
+    d.set_item("trace_p", f(|i| i.trace_p))?;
+    d.set_item("anmse", f(|i| i.anmse))?;
+    d.set_item("anmse_realized", f(|i| i.anmse_realized))?;
+    d.set_item("prediction_mse", f(|i| i.prediction_mse))?;
+    d.set_item("n_measurements", u(|i| i.n_measurements))?;
+    d.set_item("n_received", u(|i| i.n_received))?;
+    Ok(d)
+}
+
+/// `(obs, infos, team_infos)` of many team resets, batched (robots in rows, teams in order).
+fn batch_reset<'py>(
+    py: Python<'py>,
+    out: &[TeamReset],
+    sh: &ObsShapes,
+    n: usize,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    let obs: Vec<&TeamObservation> = out.iter().flat_map(|o| &o.0).collect();
+    let infos: Vec<&Info> = out.iter().flat_map(|o| &o.1).collect();
+    let teams: Vec<&TeamInfo> = out.iter().map(|o| &o.2).collect();
+    Ok((batch_obs(py, &obs, sh, n)?, info_arrays(py, &infos)?, team_info_arrays(py, &teams)?))
+}
+
+/// `num_teams` teams of one team scenario stepped in parallel (`commaware_core::team::BatchTeam`: rayon,
+/// GIL released): `BatchTeam(num_teams, preset="team_tracking", num_threads=None, **overrides)`.
+#[pyclass(name = "BatchTeam", module = "commaware._core")]
+pub struct PyBatchTeam {
+    inner: BatchTeam,
+}
+
+impl Named for PyBatchTeam {
+    const WHAT: (&'static str, &'static str) = ("team batch", "commaware._core.BatchTeam");
+}
+
+type PyBatchTeamOut<'py> = (
+    Bound<'py, PyDict>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyDict>,
+    Bound<'py, PyDict>,
+    Vec<(usize, Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)>,
+);
+
+#[pymethods]
+impl PyBatchTeam {
+    #[new]
+    #[pyo3(signature = (num_teams, preset = "team_tracking", num_threads = None, **overrides))]
+    fn new(
+        num_teams: usize,
+        preset: &str,
+        num_threads: Option<usize>,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        Ok(Self { inner: core(BatchTeam::new(team_scenario_from(preset, overrides)?, num_teams, num_threads))? })
+    }
+
+    /// Number of teams M.
+    #[getter]
+    fn num_teams(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.num_teams())
+    }
+
+    /// Robots per team N.
+    #[getter]
+    fn n_robots(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.n_robots())
+    }
+
+    /// Threads that step the batch (the calling one included).
+    #[getter]
+    fn num_threads(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(shared(slf)?.inner.num_threads())
+    }
+
+    /// The single-robot scenario every robot shares.
+    #[getter]
+    fn scenario(slf: &Bound<'_, Self>) -> PyResult<PyScenario> {
+        Ok(PyScenario { inner: core(shared(slf)?.inner.team(0))?.scenario().scenario.clone() })
+    }
+
+    /// Steps since the last reset, per team, (M,).
+    fn t<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let this = shared(slf)?;
+        let t = (0..this.inner.num_teams()).map(|k| this.inner.team(k).map(|t| t.t() as i64));
+        Ok(PyArray1::from_vec(slf.py(), core(t.collect())?))
+    }
+
+    /// Resets team k with `seeds[k]`; returns `(obs, infos, team_infos)`: `obs` the robots' observations
+    /// batched (row k N + i is robot i of team k; `others` (M N, N - 1, 2)), `infos` a dict of (M N,)
+    /// arrays, `team_infos` the stations' as a dict of (M,) arrays.
+    fn reset<'py>(
+        slf: &Bound<'py, Self>,
+        seeds: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let s = self::seeds("seeds", seeds, this.inner.num_teams())?;
+        let batch = &mut this.inner;
+        let out = core(py.detach(|| batch.reset(&s)))?;
+        let n = this.inner.n_robots();
+        let sh = shapes(&core(this.inner.team(0))?.scenario().scenario, true);
+        batch_reset(py, &out, &sh, n)
+    }
+
+    /// Steps every team: `actions` float (M N, 2), or int (M N,) for discrete actions (row k N + i: robot
+    /// i of team k); teams reaching `max_episode_steps` reset with `next_seeds[k]` in the same call.
+    /// Returns `(obs, rewards, terms, truncated, infos, team_infos, finals)`: `rewards` the shared
+    /// rewards (M,), `terms` each robot's own term (M N,), `truncated` (M,), `finals` a list of
+    /// `(k, last_obs, last_infos, last_team_info)` of the episodes that ended (N rows each).
+    fn step<'py>(
+        slf: &Bound<'py, Self>,
+        actions: &Bound<'py, PyAny>,
+        next_seeds: &Bound<'py, PyAny>,
+    ) -> PyResult<PyBatchTeamOut<'py>> {
+        let py = slf.py();
+        let mut this = exclusive(slf)?;
+        let (m, n) = (this.inner.num_teams(), this.inner.n_robots());
+        let scenario = core(this.inner.team(0))?.scenario().scenario.clone();
+        let a = self::actions("actions", actions, scenario.action_type == ActionType::Discrete, Some(m * n))?;
+        let s = self::seeds("next_seeds", next_seeds, m)?;
+        let batch = &mut this.inner;
+        let out = core(py.detach(|| batch.step(&a, &s)))?;
+        let obs: Vec<&TeamObservation> = out.iter().flat_map(|o| &o.step.obs).collect();
+        let infos: Vec<&Info> = out.iter().flat_map(|o| &o.step.infos).collect();
+        let teams: Vec<&TeamInfo> = out.iter().map(|o| &o.step.team).collect();
+        let rewards = PyArray1::from_vec(py, out.iter().map(|o| o.step.reward).collect());
+        let terms = PyArray1::from_vec(py, out.iter().flat_map(|o| o.step.terms.iter().copied()).collect());
+        let trunc = PyArray1::from_vec(py, out.iter().map(|o| o.truncated).collect());
+        let sh = shapes(&scenario, true);
+        let finals = out
+            .iter()
+            .enumerate()
+            .filter_map(|(k, o)| o.last.as_ref().map(|l| (k, l)))
+            .map(|(k, l)| {
+                let (o, i, _) = batch_reset(py, std::slice::from_ref(l), &sh, n)?;
+                Ok((k, o, i, team_info(py, &l.2)?))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let (obs, infos, teams) =
+            (batch_obs(py, &obs, &sh, n)?, info_arrays(py, &infos)?, team_info_arrays(py, &teams)?);
+        Ok((obs, rewards, terms, trunc, infos, teams, finals))
+    }
+
+    /// `{key: (low, high)}` of one robot's observation (`others` included), as `Team.observation_bounds`.
+    fn observation_bounds<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        bounds(slf.py(), core(shared(slf)?.inner.team(0))?)
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyTeam>()
+    m.add_class::<PyTeam>()?;
+    m.add_class::<PyBatchTeam>()
 }

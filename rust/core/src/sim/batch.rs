@@ -44,7 +44,7 @@ pub struct BatchSim {
 }
 
 /// The batch's pool threads and the process that started them.
-struct Workers {
+pub(crate) struct Workers {
     pid: u32,
     pool: ThreadPool,
 }
@@ -59,7 +59,7 @@ impl std::fmt::Debug for BatchSim {
 }
 
 /// rayon's default: `RAYON_NUM_THREADS` if set and positive, else one per core.
-fn default_num_threads() -> usize {
+pub(crate) fn default_num_threads() -> usize {
     std::env::var("RAYON_NUM_THREADS")
         .ok()
         .and_then(|v| v.parse::<usize>().ok())
@@ -90,6 +90,55 @@ fn pool(workers: &mut Option<Workers>, threads: usize) -> Result<&ThreadPool> {
     Ok(&workers.as_ref().expect("started above").pool)
 }
 
+/// `f(i, &mut items[i])` for every item on `num_threads` threads (the calling one and a pool
+/// in `workers`, started on first use), results in item order (see the module docs): item i's
+/// result depends on item i only, so it is the same for any number of threads.
+pub(crate) fn par_map<E, T, F>(
+    workers: &mut Option<Workers>,
+    num_threads: usize,
+    items: &mut [E],
+    f: F,
+) -> Result<Vec<T>>
+where
+    E: Send,
+    T: Send,
+    F: Fn(usize, &mut E) -> T + Sync,
+{
+    let n = items.len();
+    let threads = num_threads.min(n);
+    if threads <= 1 {
+        return Ok(items.iter_mut().enumerate().map(|(i, s)| f(i, s)).collect());
+    }
+    let pool = pool(workers, threads - 1)?;
+    // Participant p steps chunk p, then helps with chunks p + 1, p + 2, ... (mod threads).
+    let chunk = n.div_ceil(threads);
+    let claims: Vec<(AtomicUsize, usize)> =
+        (0..threads).map(|c| (AtomicUsize::new(c * chunk), ((c + 1) * chunk).min(n))).collect();
+    let items: Vec<Mutex<&mut E>> = items.iter_mut().map(Mutex::new).collect();
+    let results: Vec<Mutex<Option<T>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    let work = |p: usize| {
+        for (next, end) in (0..threads).map(|j| &claims[(p + j) % threads]) {
+            loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= *end {
+                    break;
+                }
+                // Uncontended: item i is claimed once.
+                let r = f(i, &mut items[i].lock().expect("claimed once"));
+                *results[i].lock().expect("claimed once") = Some(r);
+            }
+        }
+    };
+    let work = &work;
+    pool.in_place_scope(|scope| {
+        for p in 1..threads {
+            scope.spawn(move |_| work(p));
+        }
+        work(0); // on the calling thread
+    });
+    Ok(results.into_iter().map(|r| r.into_inner().expect("no panic").expect("every item ran")).collect())
+}
+
 impl BatchSim {
     /// `num_envs` copies of `scenario`, stepped by `num_threads` threads (`None`: one per core,
     /// or `RAYON_NUM_THREADS`). Sub-envs truncate at `scenario.max_episode_steps`.
@@ -114,39 +163,7 @@ impl BatchSim {
         T: Send,
         F: Fn(usize, &mut Sim) -> T + Sync,
     {
-        let n = self.sims.len();
-        let threads = self.num_threads.min(n);
-        if threads == 1 {
-            return Ok(self.sims.iter_mut().enumerate().map(|(i, s)| f(i, s)).collect());
-        }
-        let pool = pool(&mut self.workers, threads - 1)?;
-        // Participant p steps chunk p, then helps with chunks p + 1, p + 2, ... (mod threads).
-        let chunk = n.div_ceil(threads);
-        let claims: Vec<(AtomicUsize, usize)> =
-            (0..threads).map(|c| (AtomicUsize::new(c * chunk), ((c + 1) * chunk).min(n))).collect();
-        let sims: Vec<Mutex<&mut Sim>> = self.sims.iter_mut().map(Mutex::new).collect();
-        let results: Vec<Mutex<Option<T>>> = (0..n).map(|_| Mutex::new(None)).collect();
-        let work = |p: usize| {
-            for (next, end) in (0..threads).map(|j| &claims[(p + j) % threads]) {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= *end {
-                        break;
-                    }
-                    // Uncontended: sub-env i is claimed once.
-                    let r = f(i, &mut sims[i].lock().expect("claimed once"));
-                    *results[i].lock().expect("claimed once") = Some(r);
-                }
-            }
-        };
-        let work = &work;
-        pool.in_place_scope(|scope| {
-            for p in 1..threads {
-                scope.spawn(move |_| work(p));
-            }
-            work(0); // on the calling thread
-        });
-        Ok(results.into_iter().map(|r| r.into_inner().expect("no panic").expect("every sub-env ran")).collect())
+        par_map(&mut self.workers, self.num_threads, &mut self.sims, f)
     }
 
     /// Number of sub-environments.

@@ -33,7 +33,7 @@
 //! simulated truth), Prior (which cells are known at t = 0), Episode (the robot start),
 //! Target (initial state and zeta), Sensing (v).
 
-mod batch;
+pub(crate) mod batch;
 mod lawnmower;
 mod presets;
 pub mod scenario;
@@ -44,6 +44,7 @@ use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
 pub use batch::{BatchSim, BatchStep};
+pub(crate) use batch::{Workers, default_num_threads, par_map};
 pub use lawnmower::LawnmowerPolicy;
 pub use scenario::{ActionType, BASE_PRESET, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
 

@@ -45,12 +45,14 @@
 //! noise (Sensing) from `Sim`'s streams, robot i > 0 from its own; the truth, the prior and the
 //! target are `Sim`'s.
 
+mod batch;
 mod planning;
 pub mod scenario;
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
+pub use batch::{BatchTeam, BatchTeamStep, TeamReset};
 pub use planning::TeamPlanner;
 pub use scenario::{MAX_ROBOTS, TEAM_KEYS, TEAM_PRESETS, TeamScenario};
 
@@ -191,6 +193,12 @@ impl Team {
         let scenario = scenario.validated()?;
         let sim = Sim::new(scenario.scenario.clone())?;
         Ok(Self { sim, scenario, ep: None })
+    }
+
+    /// A team of the same scenario with no episode (the workspaces and the truth source shared
+    /// with `self`, as `Sim::replicate`).
+    pub(crate) fn replicate(&self) -> Self {
+        Self { sim: self.sim.replicate(), scenario: self.scenario.clone(), ep: None }
     }
 
     /// The (validated) team scenario.
