@@ -60,6 +60,9 @@ use crate::geometry::{Point, dist};
 use crate::linalg::Cholesky;
 use crate::simd::{dot, multiversion};
 
+mod block;
+pub use block::Extension;
+
 /// Gaussian tail probability `Q(x) = P(N(0, 1) > x) = erfc(x / sqrt 2) / 2`, accurate to a few
 /// ulp in relative terms over the whole range (fdlibm's `erfc` through the `libm` crate); no
 /// `1 - Phi` cancellation in the upper tail. `Q(-inf) = 1`, `Q(inf) = 0`, `Q(NaN) = NaN`.
@@ -302,6 +305,11 @@ impl Model {
     /// theta and alpha from the current sums (Eq. 4), O(1). Needs a model that passed
     /// [`Model::check_estimable`] once: adding rows keeps it estimable.
     fn update_estimates(&mut self, config: &PredictorConfig) {
+        (self.theta, self.alpha_db2) = self.estimates_for(self.k(), config);
+    }
+
+    /// theta and alpha (Eq. 4) from the sums, with `k` measurements behind them.
+    fn estimates_for(&self, k: usize, config: &PredictorConfig) -> ([f64; 2], f64) {
         let t = &self.tri;
         let (theta, rss) = if let Some(th) = config.theta {
             (th, self.rss_given)
@@ -310,12 +318,12 @@ impl Model {
             let t0 = (t[0][2] - t[0][1] * t1) / t[0][0];
             ([t0, t1], t[2][2] * t[2][2])
         };
-        self.theta = theta;
-        self.alpha_db2 = match config.alpha_db2 {
+        let alpha = match config.alpha_db2 {
             Some(a) => a,
             None if self.tau > 0.0 => self.alpha_factor_db2,
-            None => rss / self.k() as f64,
+            None => rss / k as f64,
         };
+        (theta, alpha)
     }
 
     /// Eq. 4's closed form `|y~ - H~ theta|^2 / k` in the metric of the current factor.
