@@ -631,18 +631,31 @@ impl Sim {
         truth_on_belief: &[f64],
         truth_sq_sum: f64,
     ) -> (Vec<f32>, MapStats) {
+        let m = self.belief_points.len();
+        let (mut mean, mut var) = (Vec::with_capacity(m), Vec::with_capacity(m));
+        predictor.belief_maps_into(&mut mean, &mut var);
+        self.maps_of(&mean, &var, measured_belief, truth_on_belief, truth_sq_sum)
+    }
+
+    /// [`Sim::belief_maps`] from the belief's mean [dB] and variance [dB^2] maps.
+    pub(crate) fn maps_of(
+        &self,
+        mean: &[f64],
+        var: &[f64],
+        measured_belief: &[bool],
+        truth_on_belief: &[f64],
+        truth_sq_sum: f64,
+    ) -> (Vec<f32>, MapStats) {
         let s = &self.scenario;
         let m = self.belief_points.len();
         let mut maps = vec![0f32; N_MAPS * m];
         let inv_sd = 1.0 / s.channel.alpha_db2.sqrt();
         let (mut sum_var, mut sum_err2) = (0.0, 0.0);
-        let (mut mean, mut var) = (Vec::with_capacity(m), Vec::with_capacity(m));
-        predictor.belief_maps_into(&mut mean, &mut var);
         let (snr_std, rest) = maps.split_at_mut(2 * m);
         let (snr_map, std_map) = snr_std.split_at_mut(m);
-        fill_snr_std_maps(&mean, &var, s.threshold_db, inv_sd, snr_map, std_map);
-        probability_above_f32_into(&mean, &var, s.threshold_db, &mut rest[..m]);
-        for (i, (&mu, &v)) in mean.iter().zip(&var).enumerate() {
+        fill_snr_std_maps(mean, var, s.threshold_db, inv_sd, snr_map, std_map);
+        probability_above_f32_into(mean, var, s.threshold_db, &mut rest[..m]);
+        for (i, (&mu, &v)) in mean.iter().zip(var).enumerate() {
             maps[3 * m + i] = f32::from(u8::from(self.free_belief[i]));
             maps[4 * m + i] = f32::from(u8::from(measured_belief[i]));
             if self.free_belief[i] {

@@ -49,6 +49,8 @@ mod batch;
 mod planning;
 pub mod scenario;
 
+use std::sync::OnceLock;
+
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
@@ -60,7 +62,7 @@ use crate::channel::{ChannelMap, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, dist};
 use crate::planning::max_info_trace;
-use crate::prediction::{ChannelPredictor, probability_above};
+use crate::prediction::{ChannelPredictor, Extension, probability_above};
 use crate::rng::{Stream, robot_stream};
 use crate::sim::{Action, Info, MapStats, Observation, RenderState, RewardMode, Sim, Task, check_target_finite, clip};
 use crate::tracking::{Mat2, PacketDropKalman, sample_observation};
@@ -112,10 +114,16 @@ pub struct TeamStep {
 type Measurement = (usize, Point, f64);
 
 /// A robot's belief while its backlog is not empty: the station's measurements plus the backlog.
-#[derive(Debug, Clone)]
-struct Private {
-    predictor: ChannelPredictor,
-    measured_belief: Vec<bool>,
+#[derive(Debug)]
+enum Private {
+    /// A copy of the station's predictor made when the robot lost its link, given every
+    /// measurement the station receives after that and the robot's own (one robot, and scenarios
+    /// that refit: there the robot refits its own copy).
+    Copy { predictor: ChannelPredictor, measured_belief: Vec<bool> },
+    /// The station's predictor plus the backlog as a block of its factor (`Extension`: no copy,
+    /// O(b M) per measurement the station receives instead of a full `add`), and the whole belief
+    /// as one predictor, made only when asked for (`Team::belief`, the planners).
+    Block { ext: Extension, measured_belief: Vec<bool>, whole: OnceLock<ChannelPredictor> },
 }
 
 #[derive(Debug)]
@@ -146,11 +154,35 @@ struct Episode {
 }
 
 impl Episode {
-    /// Robot i's belief: predictor and its measured belief cells.
+    /// Robot i's belief: predictor and its measured belief cells (a backlog block is made into one
+    /// predictor on first use after each change).
     fn belief(&self, i: usize) -> (&ChannelPredictor, &[bool]) {
         match &self.robots[i].private {
-            Some(p) => (&p.predictor, &p.measured_belief),
+            Some(Private::Copy { predictor, measured_belief }) => (predictor, measured_belief),
+            Some(Private::Block { ext, measured_belief, whole }) => {
+                // Cannot fail: the same measurements as the block's, on the same factor.
+                let p = whole.get_or_init(|| ext.to_predictor(&self.station).expect("the block's measurements"));
+                (p, measured_belief)
+            }
             None => (&self.station, &self.measured_belief),
+        }
+    }
+
+    /// alpha of robot i's belief [dB^2].
+    fn alpha_of(&self, i: usize) -> Result<f64> {
+        match &self.robots[i].private {
+            Some(Private::Copy { predictor, .. }) => Ok(predictor.alpha_db2()),
+            Some(Private::Block { ext, .. }) => ext.alpha_db2(&self.station),
+            None => Ok(self.station.alpha_db2()),
+        }
+    }
+
+    /// Measurements of robot i's belief.
+    fn n_measurements_of(&self, i: usize) -> usize {
+        match &self.robots[i].private {
+            Some(Private::Copy { predictor, .. }) => predictor.n_measurements(),
+            Some(Private::Block { ext, .. }) => self.station.n_measurements() + ext.len(),
+            None => self.station.n_measurements(),
         }
     }
 
@@ -185,6 +217,9 @@ pub struct Team {
     sim: Sim,
     scenario: TeamScenario,
     ep: Option<Episode>,
+    /// Private beliefs as copies of the station's predictor (`Private::Copy`) rather than blocks
+    /// over it: one robot (the single-robot `Sim` bit for bit) and scenarios that refit.
+    private_copies: bool,
 }
 
 impl Team {
@@ -192,13 +227,19 @@ impl Team {
     pub fn new(scenario: TeamScenario) -> Result<Self> {
         let scenario = scenario.validated()?;
         let sim = Sim::new(scenario.scenario.clone())?;
-        Ok(Self { sim, scenario, ep: None })
+        let private_copies = scenario.n_robots == 1 || scenario.scenario.refit_every > 0;
+        Ok(Self { sim, scenario, ep: None, private_copies })
     }
 
     /// A team of the same scenario with no episode (the workspaces and the truth source shared
     /// with `self`, as `Sim::replicate`).
     pub(crate) fn replicate(&self) -> Self {
-        Self { sim: self.sim.replicate(), scenario: self.scenario.clone(), ep: None }
+        Self {
+            sim: self.sim.replicate(),
+            scenario: self.scenario.clone(),
+            ep: None,
+            private_copies: self.private_copies,
+        }
     }
 
     /// The (validated) team scenario.
@@ -364,14 +405,19 @@ impl Team {
                 moved: false,
             });
         }
-        let (obs, team) = self.observe_all(&mut ep, &mut infos, 0);
+        let (obs, team) = self.observe_all(&mut ep, &mut infos, 0)?;
         self.ep = Some(ep);
         Ok((obs, infos, team))
     }
 
     /// Every robot's observation, the beliefs' statistics (stored as the next step's
     /// "before"), and the station's info; fills the infos' belief fields.
-    fn observe_all(&self, ep: &mut Episode, infos: &mut [Info], n_received: usize) -> (Vec<TeamObservation>, TeamInfo) {
+    fn observe_all(
+        &self,
+        ep: &mut Episode,
+        infos: &mut [Info],
+        n_received: usize,
+    ) -> Result<(Vec<TeamObservation>, TeamInfo)> {
         let sim = &self.sim;
         let (station_maps, station_stats) =
             sim.belief_maps(&ep.station, &ep.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum);
@@ -387,16 +433,22 @@ impl Team {
         let mut out = Vec::with_capacity(ep.robots.len());
         for (i, info) in infos.iter_mut().enumerate() {
             let (maps, stats) = match &ep.robots[i].private {
-                Some(p) => sim.belief_maps(&p.predictor, &p.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum),
+                Some(Private::Copy { predictor, measured_belief }) => {
+                    sim.belief_maps(predictor, measured_belief, &ep.truth_on_belief, ep.truth_sq_sum)
+                }
+                Some(Private::Block { ext, measured_belief, .. }) => {
+                    let (mut mean, mut var) = (Vec::new(), Vec::new());
+                    ext.belief_maps_into(&ep.station, &mut mean, &mut var)?;
+                    sim.maps_of(&mean, &var, measured_belief, &ep.truth_on_belief, ep.truth_sq_sum)
+                }
                 None => (station_maps.clone(), station_stats),
             };
+            info.n_measurements = ep.n_measurements_of(i);
             let r = &mut ep.robots[i];
             r.stats = stats;
             info.anmse = stats.anmse;
             info.anmse_realized = stats.anmse_realized;
             info.prediction_mse = stats.mse_db2;
-            info.n_measurements =
-                r.private.as_ref().map_or(ep.station.n_measurements(), |p| p.predictor.n_measurements());
             let others = normalised.iter().enumerate().filter(|(j, _)| *j != i).flat_map(|(_, p)| *p).collect();
             out.push(TeamObservation { obs: sim.observation(maps, r.pos, &ep.kf, ep.t), others });
         }
@@ -408,7 +460,7 @@ impl Team {
             n_measurements: ep.station.n_measurements(),
             n_received,
         };
-        (out, team)
+        Ok((out, team))
     }
 
     /// One step of every robot (`actions[i]` is robot i's, as `Sim::step`'s); see the module docs.
@@ -459,7 +511,7 @@ impl Team {
                 m: (cell, c, y),
                 new: !ep.knows(i, cell),
                 var: f64::NAN,
-                alpha_hat: ep.belief(i).0.alpha_db2(),
+                alpha_hat: ep.alpha_of(i)?,
                 p_connect: f64::NAN,
                 received: y >= s.threshold_db,
             });
@@ -480,8 +532,10 @@ impl Team {
             }
         }
         for (i, p) in predicted.iter_mut().enumerate() {
-            if let Some(private) = &ep.robots[i].private {
-                *p = private.predictor.predict(moves[i].m.1)?;
+            match &ep.robots[i].private {
+                Some(Private::Copy { predictor, .. }) => *p = predictor.predict(moves[i].m.1)?,
+                Some(Private::Block { ext, .. }) => *p = ext.predict(&ep.station, moves[i].m.1)?,
+                None => {}
             }
         }
 
@@ -531,34 +585,59 @@ impl Team {
             }
             let (measured_truth, measured_belief, station) = (&ep.measured_truth, &ep.measured_belief, &ep.station);
             let r = &mut ep.robots[i];
-            if let Some(p) = &mut r.private {
-                for m in &delivered {
-                    if !r.backlog.iter().any(|b| b.0 == m.0) {
-                        p.predictor.add(m.1, m.2)?;
-                        if let Some(b) = sim.belief_ws.cell_of(m.1) {
-                            p.measured_belief[b] = true;
+            match &mut r.private {
+                Some(Private::Copy { predictor, measured_belief }) => {
+                    for m in &delivered {
+                        if !r.backlog.iter().any(|b| b.0 == m.0) {
+                            predictor.add(m.1, m.2)?;
+                            if let Some(b) = sim.belief_ws.cell_of(m.1) {
+                                measured_belief[b] = true;
+                            }
                         }
                     }
                 }
+                Some(Private::Block { ext, .. }) => ext.sync(station)?,
+                None => {}
             }
             // Not new any more if another robot delivered the same cell this step.
             if mv.new && !measured_truth[mv.m.0] {
-                let p = r.private.get_or_insert_with(|| Private {
-                    predictor: station.clone(),
-                    measured_belief: measured_belief.clone(),
-                });
-                p.predictor.add(mv.m.1, mv.m.2)?;
-                if let Some(b) = sim.belief_ws.cell_of(mv.m.1) {
-                    p.measured_belief[b] = true;
+                if r.private.is_none() {
+                    r.private = Some(if self.private_copies {
+                        Private::Copy { predictor: station.clone(), measured_belief: measured_belief.clone() }
+                    } else {
+                        let ext = Extension::new(station)?;
+                        Private::Block { ext, measured_belief: Vec::new(), whole: OnceLock::new() }
+                    });
+                }
+                match r.private.as_mut().expect("set above") {
+                    Private::Copy { predictor, measured_belief } => {
+                        predictor.add(mv.m.1, mv.m.2)?;
+                        if let Some(b) = sim.belief_ws.cell_of(mv.m.1) {
+                            measured_belief[b] = true;
+                        }
+                    }
+                    Private::Block { ext, .. } => ext.push(station, mv.m.1, mv.m.2)?,
                 }
                 r.backlog.push(mv.m);
+            }
+            if let Some(Private::Block { measured_belief: mine, whole, .. }) = &mut r.private {
+                // The station's cells and the backlog's; the whole belief is made anew when asked for.
+                mine.clone_from(measured_belief);
+                for m in &r.backlog {
+                    if let Some(b) = sim.belief_ws.cell_of(m.1) {
+                        mine[b] = true;
+                    }
+                }
+                *whole = OnceLock::new();
             }
         }
         if s.refit_every > 0 && (ep.t + 1) % s.refit_every == 0 {
             ep.station.refit()?;
             for r in &mut ep.robots {
-                if let Some(p) = &mut r.private {
-                    p.predictor.refit()?;
+                match &mut r.private {
+                    Some(Private::Copy { predictor, .. }) => predictor.refit()?,
+                    Some(Private::Block { .. }) => unreachable!("a scenario that refits keeps private copies"),
+                    None => {}
                 }
             }
         }
@@ -596,7 +675,7 @@ impl Team {
             })
             .collect();
         let n_received = moves.iter().filter(|m| m.received).count();
-        let (obs, team) = self.observe_all(ep, &mut infos, n_received);
+        let (obs, team) = self.observe_all(ep, &mut infos, n_received)?;
         let terms: Vec<f64> = (0..n)
             .map(|i| {
                 let (mv, info, before, after) = (&moves[i], &infos[i], &befores[i], &ep.robots[i].stats);

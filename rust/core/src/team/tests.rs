@@ -315,3 +315,61 @@ fn render_state_is_the_stations_and_one_robot_is_sims() {
     assert_eq!(r.trajectory, team.trajectory(0).unwrap());
     assert_eq!((r.t, r.trajectory.len()), (20, 21));
 }
+
+/// The backlog as a block over the station's factor (`Private::Block`) against the private copy
+/// of the station's predictor it replaces: on random episodes with dead zones (T = -40 dB, about
+/// half the packets dropped), every output agrees to ~1e-9 (the f32 maps to their rounding), and
+/// so do the robots' beliefs as predictors (what the planners read).
+#[test]
+fn backlog_blocks_give_the_private_copies_predictions() {
+    let close = |a: f64, b: f64, what: &str| {
+        assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-3) || (a.is_nan() && b.is_nan()), "{what}: {a} vs {b}");
+    };
+    let (mut with_backlog, mut worst) = (0, 0.0f64);
+    for task in ["target_tracking", "channel_learning"] {
+        let s = small(task, &[]);
+        for seed in [1, 5] {
+            let mut block = team_of(s.clone(), 3);
+            let mut copy = team_of(s.clone(), 3);
+            assert!(!block.private_copies);
+            copy.private_copies = true;
+            let (ob, ib, _) = block.reset(seed).unwrap();
+            let (oc, ic, _) = copy.reset(seed).unwrap();
+            assert_eq!((ob, ib), (oc, ic));
+            let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+            for t in 0..60 {
+                let a: Vec<Action> = (0..3).map(|_| random_action(&s, &mut rng)).collect();
+                let (sb, sc) = (block.step(&a).unwrap(), copy.step(&a).unwrap());
+                close(sb.reward, sc.reward, "reward");
+                for i in 0..3 {
+                    let what = format!("{task} seed {seed} t={t} robot {i}");
+                    close(sb.terms[i], sc.terms[i], &what);
+                    let (x, y) = (&sb.infos[i], &sc.infos[i]);
+                    assert_eq!((x.received, x.n_measurements, x.trace_p), (y.received, y.n_measurements, y.trace_p));
+                    for (u, v) in [(x.p_connect, y.p_connect), (x.anmse, y.anmse), (x.prediction_mse, y.prediction_mse)]
+                    {
+                        close(u, v, &what);
+                    }
+                    let (mb, mc) = (&sb.obs[i].obs.maps, &sc.obs[i].obs.maps);
+                    for (u, v) in mb.iter().zip(mc) {
+                        assert!((u - v).abs() <= 1e-5 * v.abs().max(1.0), "{what}: maps {u} vs {v}");
+                    }
+                    assert_eq!(sb.obs[i].others, sc.obs[i].others);
+                    assert_eq!(block.backlog_len(i).unwrap(), copy.backlog_len(i).unwrap());
+                    if block.backlog_len(i).unwrap() > 0 {
+                        with_backlog += 1;
+                        let (pb, pc) = (block.belief(i).unwrap(), copy.belief(i).unwrap());
+                        assert_eq!(pb.n_measurements(), pc.n_measurements());
+                        for q in [[3.1, 4.2], [15.0, 15.0], block.positions().unwrap()[i]] {
+                            let ((m0, v0), (m1, v1)) = (pc.predict(q).unwrap(), pb.predict(q).unwrap());
+                            worst = worst.max((m1 - m0).abs() / m0.abs()).max((v1 - v0).abs() / v0.abs().max(1e-3));
+                        }
+                    }
+                }
+                assert_eq!(sb.team, sc.team);
+            }
+        }
+    }
+    assert!(with_backlog > 100, "robots with a backlog: {with_backlog}");
+    assert!(worst < 1e-9, "beliefs differ by {worst:e}");
+}
