@@ -3,8 +3,8 @@
 The paper's workspace (``paper_tracking``: 100 x 100 truth cells, 32 x 32 belief maps, 100 cells known at
 reset). Every robot sweeps its own strip of the workspace at full speed (each step a new truth cell), so the
 station gains N measurements per step. Two link settings: ``always connected`` (T = -150 dB: every packet
-arrives, every robot reads the station's belief) and the paper's T = -55 dB (robots far from q_b hold a private
-belief, which also takes the other robots' deliveries).
+arrives, every robot reads the station's belief) and the paper's T = -55 dB (a robot far from q_b holds the
+station's belief plus its backlog, a block over the station's factor that each delivery of the others downdates).
 
 The comparison is at equal station size k: the median team step over a window of 4 steps starting where the
 station holds k measurements (it ends at k + 4 N), against N times the median single-robot step (one ``Sim`` on

@@ -933,17 +933,27 @@ impl ChannelPredictor {
         let est = self.theta_estimated();
         if qs.len() < BLOCK / 2 {
             // A few points (e.g. a refinement's probes): four per pass over the factor.
-            let hs: Vec<[f64; 2]> =
-                qs.iter().enumerate().map(|(i, q)| self.checked_query(i, *q)).collect::<Result<_>>()?;
-            let mut ws: Vec<Vec<f64>> = qs.iter().map(|q| corr_vec(&m.points, *q, m.beta_m)).collect();
-            m.chol.solve_lower_many_in_place(&mut ws);
-            return Ok(hs.iter().zip(&ws).map(|(h, w)| Self::mean_var(m, est, *h, &m.acc_of(w))).unzip());
+            let (out, _) = self.predict_solved(qs)?;
+            return Ok(out);
         }
         // Many points (e.g. a planner's candidates): the belief-grid kernel with the points as
         // cells, which reads the factor once per 16 points instead of once per point.
         let mut b = Belief::new("Q", qs.to_vec(), self.config.base_station)?;
         b.rebuild(m);
         Ok(b.h.iter().zip(&b.acc).map(|(h, c)| Self::mean_var(m, est, *h, c)).unzip())
+    }
+
+    /// [`predict_many`](Self::predict_many) at a few points (four per pass over the factor, as
+    /// `predict_many` below 8 points, bit for bit) and each point's `L^-1 r'(points, q)` (for
+    /// [`Extension::push_solved`] at q).
+    pub fn predict_solved(&self, qs: &[Point]) -> Result<((Vec<f64>, Vec<f64>), Vec<Vec<f64>>)> {
+        let m = self.model()?;
+        let est = self.theta_estimated();
+        let hs: Vec<[f64; 2]> = qs.iter().enumerate().map(|(i, q)| self.checked_query(i, *q)).collect::<Result<_>>()?;
+        let mut ws: Vec<Vec<f64>> = qs.iter().map(|q| corr_vec(&m.points, *q, m.beta_m)).collect();
+        m.chol.solve_lower_many_in_place(&mut ws);
+        let out = hs.iter().zip(&ws).map(|(h, w)| Self::mean_var(m, est, *h, &m.acc_of(w))).unzip();
+        Ok((out, ws))
     }
 
     /// P(Y(q) >= T) = Q((T - mean) / std), the connection-probability factor of Eq. 19, with

@@ -90,14 +90,26 @@ impl Extension {
     /// of the block factor and of w, O(k^2 + (k + b) M). Call [`Extension::sync`] first if the
     /// base has grown. On error the extension is unchanged.
     pub fn push(&mut self, base: &ChannelPredictor, q: Point, y_db: f64) -> Result<()> {
+        self.push_solved(base, q, y_db, Vec::new())
+    }
+
+    /// [`Extension::push`] given the first entries of `L^-1 r'(S, q)` (from
+    /// [`Extension::predict_solved`] at `q` on the base as it was, which has grown since by
+    /// appending rows): the rest are solved on (O(k) per new base row).
+    pub fn push_solved(&mut self, base: &ChannelPredictor, q: Point, y_db: f64, mut ls: Vec<f64>) -> Result<()> {
         let hq = base.checked_measurement(q, y_db)?;
         let (m, bel) = base.belief()?;
         if m.k() != self.base_k {
             return Err(CoreError::InvalidState("the base predictor has grown: sync the extension first".into()));
         }
+        if ls.len() > m.k() {
+            return Err(CoreError::invalid("ls", format!("has {} entries for {} measurements", ls.len(), m.k())));
+        }
         let b = self.len();
-        let mut ls = corr_vec(&m.points, q, m.beta_m);
-        m.chol.solve_lower_in_place(&mut ls);
+        for i in ls.len()..m.k() {
+            let l = m.chol.row(i);
+            ls.push((corr(m.points[i], q, m.beta_m) - dot(&l[..i], &ls)) / l[i]);
+        }
         let mut le: Vec<f64> = self.points.iter().map(|p| corr(*p, q, m.beta_m)).collect();
         for j in 0..b {
             let s = le[j] - dot(&self.bt[j], &ls) - dot(&self.c[j][..j], &le[..j]);
@@ -165,7 +177,7 @@ impl Extension {
             return self.rebuild(base);
         }
         let (b, cells, cap) = (self.len(), bel.m(), self.cap);
-        let mut rot = vec![(0.0, 0.0); b];
+        let mut rot = vec![(0.0, 0.0, 0.0); b];
         let mut beta = vec![0.0; b];
         for i in self.base_k..m.k() {
             let (l, s) = (m.chol.row(i), m.points[i]);
@@ -189,14 +201,14 @@ impl Extension {
                     beta[r] = (beta[r] - sn * x) / c;
                     self.c[r][j] = x;
                 }
-                rot[j] = (c, sn);
+                rot[j] = (c, sn, 1.0 / c);
             }
             // The vectors: [v; -z] -> H^-1 [v; -z], v' its first b entries.
             let rotate = |v: &mut [f64], e: f64, stride: usize| {
                 let mut e = e;
-                for (j, &(c, sn)) in rot.iter().enumerate() {
+                for (j, &(c, sn, inv_c)) in rot.iter().enumerate() {
                     let x = c * v[j * stride] + sn * e;
-                    e = (e + sn * x) / c;
+                    e = (e + sn * x) * inv_c;
                     v[j * stride] = x;
                 }
             };
@@ -215,11 +227,11 @@ impl Extension {
                 for (e, z) in e.iter_mut().zip(z) {
                     *e = -z;
                 }
-                for (j, &(c, sn)) in rot.iter().enumerate() {
+                for (j, &(c, sn, inv_c)) in rot.iter().enumerate() {
                     let r = &mut own[j * BLOCK..(j + 1) * BLOCK];
                     for (x, e) in r.iter_mut().zip(e.iter_mut()) {
                         let nx = c * *x + sn * *e;
-                        *e = (*e + sn * nx) / c;
+                        *e = (*e + sn * nx) * inv_c;
                         *x = nx;
                     }
                 }
@@ -282,6 +294,11 @@ impl Extension {
     /// Mean [dB] and variance [dB^2] of the whole belief at `q` (as [`ChannelPredictor::predict`]),
     /// O(k^2 + b k).
     pub fn predict(&self, base: &ChannelPredictor, q: Point) -> Result<(f64, f64)> {
+        Ok(self.predict_solved(base, q)?.0)
+    }
+
+    /// [`Extension::predict`] and `L^-1 r'(S, q)` (for [`Extension::push_solved`] at `q`).
+    pub fn predict_solved(&self, base: &ChannelPredictor, q: Point) -> Result<((f64, f64), Vec<f64>)> {
         let m = base.model()?;
         self.check_synced(m)?;
         let hq = base.checked_query(0, q)?;
@@ -296,7 +313,7 @@ impl Extension {
         }
         add_rows(&mut acc, &we, &self.y_w, &self.h_w);
         let e = self.estimates(base)?;
-        Ok(ChannelPredictor::mean_var(&e, base.theta_estimated(), hq, &acc))
+        Ok((ChannelPredictor::mean_var(&e, base.theta_estimated(), hq, &acc), ws))
     }
 
     /// The whole belief's mean [dB] and variance [dB^2] maps on the base's belief grid (as
@@ -426,7 +443,19 @@ mod tests {
                     }
                     ext.sync(&base).unwrap();
                 } else if !in_ext {
-                    ext.push(&base, p, y).unwrap();
+                    if step % 3 == 0 {
+                        ext.push(&base, p, y).unwrap();
+                    } else {
+                        // As a robot: predict at p, the base grows, then measure p (the solve carried on).
+                        let (_, ls) = ext.predict_solved(&base, p).unwrap();
+                        let s = cell(&mut rng);
+                        if !base.measurements().0.contains(&s) && !ext.measurements().0.contains(&s) && s != p {
+                            base.add(s, snr(s, &mut rng)).unwrap();
+                            copy.add(s, snr(s, &mut rng)).unwrap();
+                            ext.sync(&base).unwrap();
+                        }
+                        ext.push_solved(&base, p, y, ls).unwrap();
+                    }
                     copy.add(p, y).unwrap();
                 }
                 assert_eq!(base.n_measurements() + ext.len(), copy.n_measurements(), "config {ci} step {step}");

@@ -650,14 +650,22 @@ impl Sim {
         let m = self.belief_points.len();
         let mut maps = vec![0f32; N_MAPS * m];
         let inv_sd = 1.0 / s.channel.alpha_db2.sqrt();
-        let (mut sum_var, mut sum_err2) = (0.0, 0.0);
         let (snr_std, rest) = maps.split_at_mut(2 * m);
         let (snr_map, std_map) = snr_std.split_at_mut(m);
         fill_snr_std_maps(mean, var, s.threshold_db, inv_sd, snr_map, std_map);
         probability_above_f32_into(mean, var, s.threshold_db, &mut rest[..m]);
-        for (i, (&mu, &v)) in mean.iter().zip(var).enumerate() {
+        for i in 0..m {
             maps[3 * m + i] = f32::from(u8::from(self.free_belief[i]));
             maps[4 * m + i] = f32::from(u8::from(measured_belief[i]));
+        }
+        (maps, self.map_stats(mean, var, truth_on_belief, truth_sq_sum))
+    }
+
+    /// The statistics of a belief's mean [dB] and variance [dB^2] maps against the truth over
+    /// the free belief cells, O(M).
+    pub(crate) fn map_stats(&self, mean: &[f64], var: &[f64], truth_on_belief: &[f64], truth_sq_sum: f64) -> MapStats {
+        let (mut sum_var, mut sum_err2) = (0.0, 0.0);
+        for (i, (&mu, &v)) in mean.iter().zip(var).enumerate() {
             if self.free_belief[i] {
                 let e = mu - truth_on_belief[i];
                 sum_var += v;
@@ -665,13 +673,12 @@ impl Sim {
             }
         }
         let n = self.n_free_belief as f64;
-        let stats = MapStats {
+        MapStats {
             avg_var_db2: sum_var / n,
             mse_db2: sum_err2 / n,
             anmse: sum_var / truth_sq_sum,
             anmse_realized: sum_err2 / truth_sq_sum,
-        };
-        (maps, stats)
+        }
     }
 
     /// The observation of a robot at `robot` after `t` steps with the maps of its belief and

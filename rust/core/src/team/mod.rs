@@ -17,11 +17,16 @@
 //!   broadcast; the station transmits with more power than a robot, so the uplink is the link
 //!   that fails): each knows the station's filter and measurements. Robot i's belief is the
 //!   station's predictor plus its own backlog: the station's predictor itself while the backlog
-//!   is empty, otherwise a private copy (made when its first measurement is not delivered, then
-//!   given every measurement the station receives and its own new ones, dropped when its packet
-//!   gets through). Its target belief is the station's filter (x^(t+1|t)). Its planner, its
-//!   observation maps and its connection probabilities read this belief, never the truth nor
-//!   the other robots' backlogs.
+//!   is empty, otherwise the station's factor extended by the backlog as a block
+//!   (`prediction::Extension`: the station's rows shared, not copied; each measurement the station
+//!   receives is a rank-one downdate of the block, O(b M) for a backlog of b, instead of an `add`
+//!   to a copy, O(k M)), dropped when its packet gets through. With one robot, and in scenarios
+//!   that refit, the backlog belief is a private copy of the station's predictor (made when the
+//!   first measurement is not delivered, then given every measurement the station receives and
+//!   its own): one robot is then `Sim` bit for bit, and a refit re-estimates on the robot's own
+//!   data. The two agree to rounding (a test). Its target belief is the station's filter
+//!   (x^(t+1|t)). Its planner, its observation maps and its connection probabilities read this
+//!   belief, never the truth nor the other robots' backlogs.
 //! - **One step** (every robot acts at once, `Team::step`): each robot moves (as `Sim::step`,
 //!   no collisions: point robots), reads its belief at its new truth cell (P(connected), the
 //!   variance; before anything is delivered this step), measures the truth there; then the
@@ -202,6 +207,8 @@ struct Move {
     alpha_hat: f64,
     p_connect: f64,
     received: bool,
+    /// `L^-1 r'(S, q)` of a block belief's prediction at q (`Extension::push_solved`).
+    solved: Vec<f64>,
 }
 
 /// A generator that is never drawn from (it fills the moved-out slot of the single-robot episode).
@@ -346,9 +353,14 @@ impl Team {
         self.sim.reset(seed)?;
         let mut sim_ep = self.sim.ep.take().expect("reset just set it");
         let mut sensing_rng0 = Some(std::mem::replace(&mut sim_ep.sensing_rng, stream_placeholder()));
-        // Sim's reset reserved one row per step; a larger team's station grows by doubling (a
-        // reserve of N rows per step would make every private copy N times larger).
-        let station = sim_ep.predictor;
+        // Sim's reset reserved one row per step. With backlog blocks (no private copies) the station
+        // reserves N rows per step, so that it never re-lays out its belief rows within an episode
+        // (pages of the reserve are mapped only when written); with private copies it grows by
+        // doubling (a reserve of N rows per step would make every copy N times larger).
+        let mut station = sim_ep.predictor;
+        if !self.private_copies {
+            station.reserve((n - 1) * self.sim.scenario.max_episode_steps);
+        }
         let free = &self.sim.free_truth_cells;
         let mut robots = Vec::with_capacity(n);
         for i in 0..n {
@@ -419,8 +431,15 @@ impl Team {
         n_received: usize,
     ) -> Result<(Vec<TeamObservation>, TeamInfo)> {
         let sim = &self.sim;
-        let (station_maps, station_stats) =
-            sim.belief_maps(&ep.station, &ep.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum);
+        // The station's maps where a robot reads them, else only their statistics (the station's info).
+        let (station_maps, station_stats) = if ep.robots.iter().any(|r| r.private.is_none()) {
+            let (maps, stats) = sim.belief_maps(&ep.station, &ep.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum);
+            (Some(maps), stats)
+        } else {
+            let (mut mean, mut var) = (Vec::new(), Vec::new());
+            ep.station.belief_maps_into(&mut mean, &mut var);
+            (None, sim.map_stats(&mean, &var, &ep.truth_on_belief, ep.truth_sq_sum))
+        };
         ep.stats = station_stats;
         let normalised: Vec<[f32; 2]> = ep
             .robots
@@ -441,7 +460,7 @@ impl Team {
                     ext.belief_maps_into(&ep.station, &mut mean, &mut var)?;
                     sim.maps_of(&mean, &var, measured_belief, &ep.truth_on_belief, ep.truth_sq_sum)
                 }
-                None => (station_maps.clone(), station_stats),
+                None => (station_maps.clone().expect("made where a robot reads the station"), station_stats),
             };
             info.n_measurements = ep.n_measurements_of(i);
             let r = &mut ep.robots[i];
@@ -514,6 +533,7 @@ impl Team {
                 alpha_hat: ep.alpha_of(i)?,
                 p_connect: f64::NAN,
                 received: y >= s.threshold_db,
+                solved: Vec::new(),
             });
         }
         // The first robot to deliver, if it reads the station's belief and brings a new
@@ -526,15 +546,23 @@ impl Team {
         let centres: Vec<Point> = on_station.iter().map(|&i| moves[i].m.1).collect();
         let mut predicted = vec![(f64::NAN, f64::NAN); n];
         if !centres.is_empty() {
-            let (mean, var) = ep.station.predict_many(&centres)?;
-            for (k, &i) in on_station.iter().enumerate() {
+            // With the solves kept: a robot whose packet drops goes on with its own in its first
+            // backlog block (one solve, as `Sim`'s).
+            let ((mean, var), ws) = ep.station.predict_solved(&centres)?;
+            for ((k, &i), w) in on_station.iter().enumerate().zip(ws) {
                 predicted[i] = (mean[k], var[k]);
+                moves[i].solved = w;
             }
         }
         for (i, p) in predicted.iter_mut().enumerate() {
             match &ep.robots[i].private {
                 Some(Private::Copy { predictor, .. }) => *p = predictor.predict(moves[i].m.1)?,
-                Some(Private::Block { ext, .. }) => *p = ext.predict(&ep.station, moves[i].m.1)?,
+                Some(Private::Block { ext, .. }) => {
+                    // Its solve goes on to its own add after the deliveries (one solve, as `Sim`'s).
+                    let (out, ws) = ext.predict_solved(&ep.station, moves[i].m.1)?;
+                    *p = out;
+                    moves[i].solved = ws;
+                }
                 None => {}
             }
         }
@@ -579,7 +607,7 @@ impl Team {
         }
         // A robot whose packet was dropped: its belief gets what the station received and its
         // own new measurement, which joins its backlog.
-        for (i, mv) in moves.iter().enumerate() {
+        for (i, mv) in moves.iter_mut().enumerate() {
             if mv.received {
                 continue;
             }
@@ -616,7 +644,9 @@ impl Team {
                             measured_belief[b] = true;
                         }
                     }
-                    Private::Block { ext, .. } => ext.push(station, mv.m.1, mv.m.2)?,
+                    Private::Block { ext, .. } => {
+                        ext.push_solved(station, mv.m.1, mv.m.2, std::mem::take(&mut mv.solved))?;
+                    }
                 }
                 r.backlog.push(mv.m);
             }
