@@ -48,7 +48,8 @@ def test_team_record_summary_is_its_episodes_statistics(path):
 @pytest.mark.slow
 @pytest.mark.parametrize("path", TEAM_RECORDS, ids=lambda p: p.stem if p.name != "test.json" else p.parent.name)
 def test_team_record_reproduces(path, tmp_path):
-    """The command of the file on its first two seeds gives its per-episode values: the planners bit for bit, a
+    """The command of the file on its first two seeds gives its per-episode values: the planners bit for bit (their
+    return to 1e-12, below), a
     torch agent to 1e-6 (across CPUs, as in tests/test_protocol.py)."""
     data = json.loads(path.read_text())
     argv = shlex.split(data["command"])[3:]
@@ -71,8 +72,12 @@ def test_team_record_reproduces(path, tmp_path):
         i = recorded["seed"].index(int(row["seed"]))
         rel = 1e-6 if row["policy"].startswith("agent") else 0.0
         for key in ("mean_trace_p", "final_anmse", "episode_return", "delivery_ratio"):
+            # The return sums the robots' terms; a disconnected robot's connection probability comes from its backlog
+            # block, equal to the private copy's that made the file to rounding (commaware_core::team's tests), so
+            # the sum may differ in its last bits. The station's metrics and the planners' decisions are bit for bit.
+            rel_key = max(rel, 1e-12) if key == "episode_return" else rel
             want = recorded[key][i]
             if isinstance(want, float) and math.isnan(want):
                 assert math.isnan(float(row[key])), (row["policy"], row["seed"], key)
             else:
-                assert math.isclose(float(row[key]), want, rel_tol=rel), (row["policy"], row["seed"], key)
+                assert math.isclose(float(row[key]), want, rel_tol=rel_key), (row["policy"], row["seed"], key)

@@ -90,6 +90,12 @@ impl Cholesky {
         }
     }
 
+    /// The factor of the leading `k x k` block (its first k rows), bit for bit.
+    pub fn leading(&self, k: usize) -> Self {
+        assert!(k <= self.n, "Cholesky::leading: k > n");
+        Self { n: k, data: self.data[..k * (k + 1) / 2].to_vec() }
+    }
+
     /// Reserves memory for `additional` more rows (so that pushing them does not reallocate).
     pub fn reserve(&mut self, additional: usize) {
         let n = self.n + additional;

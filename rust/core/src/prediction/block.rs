@@ -357,6 +357,54 @@ impl Extension {
     }
 }
 
+impl ChannelPredictor {
+    /// The predictor as it was with its first `k` measurements, bit for bit, for a predictor
+    /// built by a fit and adds since (no refit in between: a refit re-factors everything):
+    /// the factor's, the data's and w's first k rows, the GLS sums and the per-cell accumulators
+    /// summed again over those rows in order (as the adds summed them), O(k M).
+    pub fn leading(&self, k: usize) -> Result<Self> {
+        let m = self.model()?;
+        if !(1..=m.k()).contains(&k) {
+            return Err(CoreError::invalid("k", format!("must be in 1..={}, got {k}", m.k())));
+        }
+        let mut e = Model::empty(m.beta_m, m.alpha_factor_db2, self.config.noise_var_db2);
+        e.tau = m.tau;
+        e.chol = m.chol.leading(k);
+        e.points = m.points[..k].to_vec();
+        e.y_db = m.y_db[..k].to_vec();
+        e.h = m.h[..k].to_vec();
+        e.y_w = m.y_w[..k].to_vec();
+        e.h_w = m.h_w[..k].to_vec();
+        for (hw, yw) in e.h_w.iter().zip(&e.y_w) {
+            super::givens_append(&mut e.tri, [hw[0], hw[1], *yw]);
+            if let Some(t) = self.config.theta {
+                let r = yw - hw[0] * t[0] - hw[1] * t[1];
+                e.rss_given += r * r;
+            }
+        }
+        e.update_estimates(&self.config);
+        let belief = self.belief.as_ref().map(|b| {
+            let mut out = b.emptied();
+            out.set_capacity(k);
+            out.rows = k;
+            for g in 0..b.blocks() {
+                let (src, acc) = (&b.block(g)[..k * BLOCK], &mut out.acc[g * BLOCK..((g + 1) * BLOCK).min(b.m())]);
+                out.w[g * k * BLOCK..(g + 1) * k * BLOCK].copy_from_slice(src);
+                for (i, row) in src.chunks_exact(BLOCK).enumerate() {
+                    for (a, v) in acc.iter_mut().zip(row) {
+                        a[0] += v * v;
+                        a[1] += e.y_w[i] * v;
+                        a[2] += e.h_w[i][0] * v;
+                        a[3] += e.h_w[i][1] * v;
+                    }
+                }
+            }
+            out
+        });
+        Ok(Self { config: self.config, model: Some(e), belief })
+    }
+}
+
 /// `acc` gains the rows `w` (with their y~, H~ entries).
 fn add_rows(acc: &mut [f64; 4], w: &[f64], y_w: &[f64], h_w: &[[f64; 2]]) {
     for ((v, y), h) in w.iter().zip(y_w).zip(h_w) {

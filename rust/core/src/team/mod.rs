@@ -126,9 +126,18 @@ enum Private {
     /// that refit: there the robot refits its own copy).
     Copy { predictor: ChannelPredictor, measured_belief: Vec<bool> },
     /// The station's predictor plus the backlog as a block of its factor (`Extension`: no copy,
-    /// O(b M) per measurement the station receives instead of a full `add`), and the whole belief
-    /// as one predictor, made only when asked for (`Team::belief`, the planners).
-    Block { ext: Extension, measured_belief: Vec<bool>, whole: OnceLock<ChannelPredictor> },
+    /// O(b M) per measurement the station receives instead of a full `add`). The whole belief as
+    /// one predictor is made only when asked for (`Team::belief`, the planners) and then kept up:
+    /// the private copy, bit for bit (the station's first `k0` measurements, then `log`, what the
+    /// copy was given in its order), so the planners decide as on the copy.
+    Block {
+        ext: Extension,
+        measured_belief: Vec<bool>,
+        k0: usize,
+        log: Vec<(Point, f64)>,
+        /// The copy and the entries of `log` it holds.
+        whole: OnceLock<(ChannelPredictor, usize)>,
+    },
 }
 
 #[derive(Debug)]
@@ -164,9 +173,15 @@ impl Episode {
     fn belief(&self, i: usize) -> (&ChannelPredictor, &[bool]) {
         match &self.robots[i].private {
             Some(Private::Copy { predictor, measured_belief }) => (predictor, measured_belief),
-            Some(Private::Block { ext, measured_belief, whole }) => {
-                // Cannot fail: the same measurements as the block's, on the same factor.
-                let p = whole.get_or_init(|| ext.to_predictor(&self.station).expect("the block's measurements"));
+            Some(Private::Block { measured_belief, k0, log, whole, .. }) => {
+                // Cannot fail: the copy's measurements, added as they were to the copy.
+                let (p, _) = whole.get_or_init(|| {
+                    let mut p = self.station.leading(*k0).expect("the station held k0 measurements");
+                    for (q, y) in log {
+                        p.add(*q, *y).expect("as to the copy");
+                    }
+                    (p, log.len())
+                });
                 (p, measured_belief)
             }
             None => (&self.station, &self.measured_belief),
@@ -624,7 +639,10 @@ impl Team {
                         }
                     }
                 }
-                Some(Private::Block { ext, .. }) => ext.sync(station)?,
+                Some(Private::Block { ext, log, .. }) => {
+                    ext.sync(station)?;
+                    log.extend(delivered.iter().filter(|m| !r.backlog.iter().any(|b| b.0 == m.0)).map(|m| (m.1, m.2)));
+                }
                 None => {}
             }
             // Not new any more if another robot delivered the same cell this step.
@@ -633,8 +651,9 @@ impl Team {
                     r.private = Some(if self.private_copies {
                         Private::Copy { predictor: station.clone(), measured_belief: measured_belief.clone() }
                     } else {
-                        let ext = Extension::new(station)?;
-                        Private::Block { ext, measured_belief: Vec::new(), whole: OnceLock::new() }
+                        let (ext, k0) = (Extension::new(station)?, station.n_measurements());
+                        let (measured_belief, log, whole) = (Vec::new(), Vec::new(), OnceLock::new());
+                        Private::Block { ext, measured_belief, k0, log, whole }
                     });
                 }
                 match r.private.as_mut().expect("set above") {
@@ -644,21 +663,28 @@ impl Team {
                             measured_belief[b] = true;
                         }
                     }
-                    Private::Block { ext, .. } => {
+                    Private::Block { ext, log, .. } => {
                         ext.push_solved(station, mv.m.1, mv.m.2, std::mem::take(&mut mv.solved))?;
+                        log.push((mv.m.1, mv.m.2));
                     }
                 }
                 r.backlog.push(mv.m);
             }
-            if let Some(Private::Block { measured_belief: mine, whole, .. }) = &mut r.private {
-                // The station's cells and the backlog's; the whole belief is made anew when asked for.
+            if let Some(Private::Block { measured_belief: mine, log, whole, .. }) = &mut r.private {
+                // The station's cells and the backlog's.
                 mine.clone_from(measured_belief);
                 for m in &r.backlog {
                     if let Some(b) = sim.belief_ws.cell_of(m.1) {
                         mine[b] = true;
                     }
                 }
-                *whole = OnceLock::new();
+                // A copy once asked for is kept up, as the copy was.
+                if let Some((p, applied)) = whole.get_mut() {
+                    for (q, y) in &log[*applied..] {
+                        p.add(*q, *y)?;
+                    }
+                    *applied = log.len();
+                }
             }
         }
         if s.refit_every > 0 && (ep.t + 1) % s.refit_every == 0 {

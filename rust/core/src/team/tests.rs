@@ -319,7 +319,8 @@ fn render_state_is_the_stations_and_one_robot_is_sims() {
 /// The backlog as a block over the station's factor (`Private::Block`) against the private copy
 /// of the station's predictor it replaces: on random episodes with dead zones (T = -40 dB, about
 /// half the packets dropped), every output agrees to ~1e-9 (the f32 maps to their rounding), and
-/// so do the robots' beliefs as predictors (what the planners read).
+/// the robots' beliefs as predictors (what the planners read) are the copies bit for bit (asked
+/// for every step from t = 20 on, before that never).
 #[test]
 fn backlog_blocks_give_the_private_copies_predictions() {
     let close = |a: f64, b: f64, what: &str| {
@@ -356,10 +357,10 @@ fn backlog_blocks_give_the_private_copies_predictions() {
                     }
                     assert_eq!(sb.obs[i].others, sc.obs[i].others);
                     assert_eq!(block.backlog_len(i).unwrap(), copy.backlog_len(i).unwrap());
-                    if block.backlog_len(i).unwrap() > 0 {
+                    if block.backlog_len(i).unwrap() > 0 && t >= 20 {
                         with_backlog += 1;
                         let (pb, pc) = (block.belief(i).unwrap(), copy.belief(i).unwrap());
-                        assert_eq!(pb.n_measurements(), pc.n_measurements());
+                        assert!(pb == pc, "{what}: the planners' belief is the copy, bit for bit");
                         for q in [[3.1, 4.2], [15.0, 15.0], block.positions().unwrap()[i]] {
                             let ((m0, v0), (m1, v1)) = (pc.predict(q).unwrap(), pb.predict(q).unwrap());
                             worst = worst.max((m1 - m0).abs() / m0.abs()).max((v1 - v0).abs() / v0.abs().max(1e-3));
