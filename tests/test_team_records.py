@@ -49,8 +49,7 @@ def test_team_record_summary_is_its_episodes_statistics(path):
 @pytest.mark.parametrize("path", TEAM_RECORDS, ids=lambda p: p.stem if p.name != "test.json" else p.parent.name)
 def test_team_record_reproduces(path, tmp_path):
     """The command of the file on its first two seeds gives its per-episode values: the planners bit for bit (their
-    return to 1e-12, below), a
-    torch agent to 1e-6 (across CPUs, as in tests/test_protocol.py)."""
+    return to 1e-12, below), a torch agent to 1e-6 (across CPUs, as in tests/test_protocol.py)."""
     data = json.loads(path.read_text())
     argv = shlex.split(data["command"])[3:]
     keep, skip = [], {"--episodes", "--out", "--record", "--reach"}

@@ -91,6 +91,7 @@ impl Cholesky {
     }
 
     /// The factor of the leading `k x k` block (its first k rows), bit for bit.
+    #[must_use]
     pub fn leading(&self, k: usize) -> Self {
         assert!(k <= self.n, "Cholesky::leading: k > n");
         Self { n: k, data: self.data[..k * (k + 1) / 2].to_vec() }

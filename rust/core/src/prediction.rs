@@ -946,6 +946,7 @@ impl ChannelPredictor {
     /// [`predict_many`](Self::predict_many) at a few points (four per pass over the factor, as
     /// `predict_many` below 8 points, bit for bit) and each point's `L^-1 r'(points, q)` (for
     /// [`Extension::push_solved`] at q).
+    #[allow(clippy::type_complexity)]
     pub fn predict_solved(&self, qs: &[Point]) -> Result<((Vec<f64>, Vec<f64>), Vec<Vec<f64>>)> {
         let m = self.model()?;
         let est = self.theta_estimated();

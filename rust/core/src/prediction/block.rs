@@ -71,14 +71,10 @@ impl Extension {
         (&self.points, &self.y_db)
     }
 
-    fn blocks(&self, m: usize) -> usize {
-        m.div_ceil(BLOCK)
-    }
-
     /// Re-lays out w with room for `cap` rows per block.
     fn set_capacity(&mut self, cells: usize, cap: usize) {
         let used = self.len() * BLOCK;
-        let mut w = vec![0.0; self.blocks(cells) * cap * BLOCK];
+        let mut w = vec![0.0; cells.div_ceil(BLOCK) * cap * BLOCK];
         for (g, dst) in w.chunks_exact_mut(cap * BLOCK).enumerate() {
             dst[..used].copy_from_slice(&self.w[g * self.cap * BLOCK..g * self.cap * BLOCK + used]);
         }
@@ -196,10 +192,10 @@ impl Extension {
                 let c = 1.0 / ((1.0 - t) * (1.0 + t)).sqrt();
                 let sn = t * c;
                 self.c[j][j] /= c;
-                for r in j + 1..b {
-                    let x = c * self.c[r][j] - sn * beta[r];
-                    beta[r] = (beta[r] - sn * x) / c;
-                    self.c[r][j] = x;
+                for (row, br) in self.c[j + 1..].iter_mut().zip(&mut beta[j + 1..]) {
+                    let x = c * row[j] - sn * *br;
+                    *br = (*br - sn * x) / c;
+                    row[j] = x;
                 }
                 rot[j] = (c, sn, 1.0 / c);
             }
@@ -220,7 +216,7 @@ impl Extension {
                     h[col] = x;
                 }
             }
-            for g in 0..self.blocks(cells) {
+            for g in 0..cells.div_ceil(BLOCK) {
                 let z = &bel.block(g)[i * BLOCK..(i + 1) * BLOCK];
                 let own = &mut self.w[g * cap * BLOCK..(g + 1) * cap * BLOCK];
                 let mut e = [0.0; BLOCK];
@@ -446,7 +442,7 @@ mod tests {
             (Some([-12.89, 3.0]), Some(2.0), 0.5),
         ];
         let grid: Vec<Point> =
-            (0..9).flat_map(|i| (0..7).map(move |j| [0.3 + 2.3 * i as f64, 0.2 + 2.9 * j as f64])).collect();
+            (0..9).flat_map(|i| (0..7).map(move |j| [0.3 + 2.3 * f64::from(i), 0.2 + 2.9 * f64::from(j)])).collect();
         let mut worst: f64 = 0.0;
         let mut moved = 0;
         for (ci, (theta, alpha, noise)) in configs.into_iter().enumerate() {
@@ -455,7 +451,7 @@ mod tests {
             let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(ci as u64);
             // Measurements on a 0.5 m lattice (as truth cells): repeats happen, distinct ones never coincide.
             let cell = |rng: &mut rand::rngs::ChaCha8Rng| -> Point {
-                [0.25 + 0.5 * rng.random_range(0..40) as f64, 0.25 + 0.5 * rng.random_range(0..40) as f64]
+                [0.25 + 0.5 * f64::from(rng.random_range(0..40u8)), 0.25 + 0.5 * f64::from(rng.random_range(0..40u8))]
             };
             // A static channel: a cell's SNR is the same whoever measures it.
             let snr = |p: Point, _: &mut rand::rngs::ChaCha8Rng| {
@@ -484,10 +480,10 @@ mod tests {
                 if rng.random_bool(0.5) {
                     // The base gains p (the copy too, unless it holds it already).
                     base.add(p, y).unwrap();
-                    if !in_ext {
-                        copy.add(p, y).unwrap();
-                    } else {
+                    if in_ext {
                         moved += 1;
+                    } else {
+                        copy.add(p, y).unwrap();
                     }
                     ext.sync(&base).unwrap();
                 } else if !in_ext {

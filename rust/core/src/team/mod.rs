@@ -120,6 +120,7 @@ type Measurement = (usize, Point, f64);
 
 /// A robot's belief while its backlog is not empty: the station's measurements plus the backlog.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // at most one per robot
 enum Private {
     /// A copy of the station's predictor made when the robot lost its link, given every
     /// measurement the station receives after that and the robot's own (one robot, and scenarios
