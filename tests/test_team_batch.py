@@ -152,3 +152,28 @@ def test_bad_input_raises_value_errors_naming_it():
         TeamVectorEnv(0)
     with pytest.raises(ValueError, match="task"):
         TeamVectorEnv(2, task="dance")
+
+
+def test_the_default_threads_follow_rayon_num_threads_with_the_same_results():
+    """``num_threads=None`` takes ``RAYON_NUM_THREADS`` (rayon's default): 1 and 2 threads, each in a fresh process,
+    give the same bytes."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import hashlib, numpy as np; from commaware import _core\n"
+        f"b = _core.BatchTeam(3, 'team_tracking', None, max_episode_steps=4, **{SMALL!r})\n"
+        "h = hashlib.sha256(); obs, _, _ = b.reset(np.arange(3)); rng = np.random.default_rng(0)\n"
+        "for _ in range(9):\n"
+        "    out = b.step(rng.uniform(-1, 1, (6, 2)), np.arange(3) + 7)\n"
+        "    h.update(out[0]['maps'].tobytes()); h.update(out[1].tobytes()); h.update(out[2].tobytes())\n"
+        "print(b.num_threads, h.hexdigest())\n"
+    )
+    runs = []
+    for threads in ("1", "2"):
+        env = {**os.environ, "RAYON_NUM_THREADS": threads}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        runs.append(out.stdout.split())
+    assert [r[0] for r in runs] == ["1", "2"]
+    assert runs[0][1] == runs[1][1]
