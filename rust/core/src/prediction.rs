@@ -60,6 +60,9 @@ use crate::geometry::{Point, dist};
 use crate::linalg::Cholesky;
 use crate::simd::{dot, multiversion};
 
+mod block;
+pub use block::Extension;
+
 /// Gaussian tail probability `Q(x) = P(N(0, 1) > x) = erfc(x / sqrt 2) / 2`, accurate to a few
 /// ulp in relative terms over the whole range (fdlibm's `erfc` through the `libm` crate); no
 /// `1 - Phi` cancellation in the upper tail. `Q(-inf) = 1`, `Q(inf) = 0`, `Q(NaN) = NaN`.
@@ -302,6 +305,11 @@ impl Model {
     /// theta and alpha from the current sums (Eq. 4), O(1). Needs a model that passed
     /// [`Model::check_estimable`] once: adding rows keeps it estimable.
     fn update_estimates(&mut self, config: &PredictorConfig) {
+        (self.theta, self.alpha_db2) = self.estimates_for(self.k(), config);
+    }
+
+    /// theta and alpha (Eq. 4) from the sums, with `k` measurements behind them.
+    fn estimates_for(&self, k: usize, config: &PredictorConfig) -> ([f64; 2], f64) {
         let t = &self.tri;
         let (theta, rss) = if let Some(th) = config.theta {
             (th, self.rss_given)
@@ -310,12 +318,12 @@ impl Model {
             let t0 = (t[0][2] - t[0][1] * t1) / t[0][0];
             ([t0, t1], t[2][2] * t[2][2])
         };
-        self.theta = theta;
-        self.alpha_db2 = match config.alpha_db2 {
+        let alpha = match config.alpha_db2 {
             Some(a) => a,
             None if self.tau > 0.0 => self.alpha_factor_db2,
-            None => rss / self.k() as f64,
+            None => rss / k as f64,
         };
+        (theta, alpha)
     }
 
     /// Eq. 4's closed form `|y~ - H~ theta|^2 / k` in the metric of the current factor.
@@ -925,17 +933,28 @@ impl ChannelPredictor {
         let est = self.theta_estimated();
         if qs.len() < BLOCK / 2 {
             // A few points (e.g. a refinement's probes): four per pass over the factor.
-            let hs: Vec<[f64; 2]> =
-                qs.iter().enumerate().map(|(i, q)| self.checked_query(i, *q)).collect::<Result<_>>()?;
-            let mut ws: Vec<Vec<f64>> = qs.iter().map(|q| corr_vec(&m.points, *q, m.beta_m)).collect();
-            m.chol.solve_lower_many_in_place(&mut ws);
-            return Ok(hs.iter().zip(&ws).map(|(h, w)| Self::mean_var(m, est, *h, &m.acc_of(w))).unzip());
+            let (out, _) = self.predict_solved(qs)?;
+            return Ok(out);
         }
         // Many points (e.g. a planner's candidates): the belief-grid kernel with the points as
         // cells, which reads the factor once per 16 points instead of once per point.
         let mut b = Belief::new("Q", qs.to_vec(), self.config.base_station)?;
         b.rebuild(m);
         Ok(b.h.iter().zip(&b.acc).map(|(h, c)| Self::mean_var(m, est, *h, c)).unzip())
+    }
+
+    /// [`predict_many`](Self::predict_many) at a few points (four per pass over the factor, as
+    /// `predict_many` below 8 points, bit for bit) and each point's `L^-1 r'(points, q)` (for
+    /// [`Extension::push_solved`] at q).
+    #[allow(clippy::type_complexity)]
+    pub fn predict_solved(&self, qs: &[Point]) -> Result<((Vec<f64>, Vec<f64>), Vec<Vec<f64>>)> {
+        let m = self.model()?;
+        let est = self.theta_estimated();
+        let hs: Vec<[f64; 2]> = qs.iter().enumerate().map(|(i, q)| self.checked_query(i, *q)).collect::<Result<_>>()?;
+        let mut ws: Vec<Vec<f64>> = qs.iter().map(|q| corr_vec(&m.points, *q, m.beta_m)).collect();
+        m.chol.solve_lower_many_in_place(&mut ws);
+        let out = hs.iter().zip(&ws).map(|(h, w)| Self::mean_var(m, est, *h, &m.acc_of(w))).unzip();
+        Ok((out, ws))
     }
 
     /// P(Y(q) >= T) = Q((T - mean) / std), the connection-probability factor of Eq. 19, with

@@ -33,7 +33,7 @@
 //! simulated truth), Prior (which cells are known at t = 0), Episode (the robot start),
 //! Target (initial state and zeta), Sensing (v).
 
-mod batch;
+pub(crate) mod batch;
 mod lawnmower;
 mod presets;
 pub mod scenario;
@@ -44,6 +44,7 @@ use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
 pub use batch::{BatchSim, BatchStep};
+pub(crate) use batch::{Workers, default_num_threads, par_map};
 pub use lawnmower::LawnmowerPolicy;
 pub use scenario::{ActionType, BASE_PRESET, PRESETS, RewardMode, Scenario, Task, TruthMap, Value};
 
@@ -630,20 +631,41 @@ impl Sim {
         truth_on_belief: &[f64],
         truth_sq_sum: f64,
     ) -> (Vec<f32>, MapStats) {
+        let m = self.belief_points.len();
+        let (mut mean, mut var) = (Vec::with_capacity(m), Vec::with_capacity(m));
+        predictor.belief_maps_into(&mut mean, &mut var);
+        self.maps_of(&mean, &var, measured_belief, truth_on_belief, truth_sq_sum)
+    }
+
+    /// [`Sim::belief_maps`] from the belief's mean [dB] and variance [dB^2] maps.
+    pub(crate) fn maps_of(
+        &self,
+        mean: &[f64],
+        var: &[f64],
+        measured_belief: &[bool],
+        truth_on_belief: &[f64],
+        truth_sq_sum: f64,
+    ) -> (Vec<f32>, MapStats) {
         let s = &self.scenario;
         let m = self.belief_points.len();
         let mut maps = vec![0f32; N_MAPS * m];
         let inv_sd = 1.0 / s.channel.alpha_db2.sqrt();
-        let (mut sum_var, mut sum_err2) = (0.0, 0.0);
-        let (mut mean, mut var) = (Vec::with_capacity(m), Vec::with_capacity(m));
-        predictor.belief_maps_into(&mut mean, &mut var);
         let (snr_std, rest) = maps.split_at_mut(2 * m);
         let (snr_map, std_map) = snr_std.split_at_mut(m);
-        fill_snr_std_maps(&mean, &var, s.threshold_db, inv_sd, snr_map, std_map);
-        probability_above_f32_into(&mean, &var, s.threshold_db, &mut rest[..m]);
-        for (i, (&mu, &v)) in mean.iter().zip(&var).enumerate() {
+        fill_snr_std_maps(mean, var, s.threshold_db, inv_sd, snr_map, std_map);
+        probability_above_f32_into(mean, var, s.threshold_db, &mut rest[..m]);
+        for i in 0..m {
             maps[3 * m + i] = f32::from(u8::from(self.free_belief[i]));
             maps[4 * m + i] = f32::from(u8::from(measured_belief[i]));
+        }
+        (maps, self.map_stats(mean, var, truth_on_belief, truth_sq_sum))
+    }
+
+    /// The statistics of a belief's mean [dB] and variance [dB^2] maps against the truth over
+    /// the free belief cells, O(M).
+    pub(crate) fn map_stats(&self, mean: &[f64], var: &[f64], truth_on_belief: &[f64], truth_sq_sum: f64) -> MapStats {
+        let (mut sum_var, mut sum_err2) = (0.0, 0.0);
+        for (i, (&mu, &v)) in mean.iter().zip(var).enumerate() {
             if self.free_belief[i] {
                 let e = mu - truth_on_belief[i];
                 sum_var += v;
@@ -651,13 +673,12 @@ impl Sim {
             }
         }
         let n = self.n_free_belief as f64;
-        let stats = MapStats {
+        MapStats {
             avg_var_db2: sum_var / n,
             mse_db2: sum_err2 / n,
             anmse: sum_var / truth_sq_sum,
             anmse_realized: sum_err2 / truth_sq_sum,
-        };
-        (maps, stats)
+        }
     }
 
     /// The observation of a robot at `robot` after `t` steps with the maps of its belief and

@@ -17,11 +17,16 @@
 //!   broadcast; the station transmits with more power than a robot, so the uplink is the link
 //!   that fails): each knows the station's filter and measurements. Robot i's belief is the
 //!   station's predictor plus its own backlog: the station's predictor itself while the backlog
-//!   is empty, otherwise a private copy (made when its first measurement is not delivered, then
-//!   given every measurement the station receives and its own new ones, dropped when its packet
-//!   gets through). Its target belief is the station's filter (x^(t+1|t)). Its planner, its
-//!   observation maps and its connection probabilities read this belief, never the truth nor
-//!   the other robots' backlogs.
+//!   is empty, otherwise the station's factor extended by the backlog as a block
+//!   (`prediction::Extension`: the station's rows shared, not copied; each measurement the station
+//!   receives is a rank-one downdate of the block, O(b M) for a backlog of b, instead of an `add`
+//!   to a copy, O(k M)), dropped when its packet gets through. With one robot, and in scenarios
+//!   that refit, the backlog belief is a private copy of the station's predictor (made when the
+//!   first measurement is not delivered, then given every measurement the station receives and
+//!   its own): one robot is then `Sim` bit for bit, and a refit re-estimates on the robot's own
+//!   data. The two agree to rounding (a test). Its target belief is the station's filter
+//!   (x^(t+1|t)). Its planner, its observation maps and its connection probabilities read this
+//!   belief, never the truth nor the other robots' backlogs.
 //! - **One step** (every robot acts at once, `Team::step`): each robot moves (as `Sim::step`,
 //!   no collisions: point robots), reads its belief at its new truth cell (P(connected), the
 //!   variance; before anything is delivered this step), measures the truth there; then the
@@ -45,12 +50,16 @@
 //! noise (Sensing) from `Sim`'s streams, robot i > 0 from its own; the truth, the prior and the
 //! target are `Sim`'s.
 
+mod batch;
 mod planning;
 pub mod scenario;
+
+use std::sync::OnceLock;
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
 
+pub use batch::{BatchTeam, BatchTeamStep, TeamReset};
 pub use planning::TeamPlanner;
 pub use scenario::{MAX_ROBOTS, TEAM_KEYS, TEAM_PRESETS, TeamScenario};
 
@@ -58,7 +67,7 @@ use crate::channel::{ChannelMap, MIN_BS_DISTANCE_M};
 use crate::error::{CoreError, Result};
 use crate::geometry::{Point, dist};
 use crate::planning::max_info_trace;
-use crate::prediction::{ChannelPredictor, probability_above};
+use crate::prediction::{ChannelPredictor, Extension, probability_above};
 use crate::rng::{Stream, robot_stream};
 use crate::sim::{Action, Info, MapStats, Observation, RenderState, RewardMode, Sim, Task, check_target_finite, clip};
 use crate::tracking::{Mat2, PacketDropKalman, sample_observation};
@@ -110,10 +119,26 @@ pub struct TeamStep {
 type Measurement = (usize, Point, f64);
 
 /// A robot's belief while its backlog is not empty: the station's measurements plus the backlog.
-#[derive(Debug, Clone)]
-struct Private {
-    predictor: ChannelPredictor,
-    measured_belief: Vec<bool>,
+#[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // at most one per robot
+enum Private {
+    /// A copy of the station's predictor made when the robot lost its link, given every
+    /// measurement the station receives after that and the robot's own (one robot, and scenarios
+    /// that refit: there the robot refits its own copy).
+    Copy { predictor: ChannelPredictor, measured_belief: Vec<bool> },
+    /// The station's predictor plus the backlog as a block of its factor (`Extension`: no copy,
+    /// O(b M) per measurement the station receives instead of a full `add`). The whole belief as
+    /// one predictor is made only when asked for (`Team::belief`, the planners) and then kept up:
+    /// the private copy, bit for bit (the station's first `k0` measurements, then `log`, what the
+    /// copy was given in its order), so the planners decide as on the copy.
+    Block {
+        ext: Extension,
+        measured_belief: Vec<bool>,
+        k0: usize,
+        log: Vec<(Point, f64)>,
+        /// The copy and the entries of `log` it holds.
+        whole: OnceLock<(ChannelPredictor, usize)>,
+    },
 }
 
 #[derive(Debug)]
@@ -144,11 +169,41 @@ struct Episode {
 }
 
 impl Episode {
-    /// Robot i's belief: predictor and its measured belief cells.
+    /// Robot i's belief: predictor and its measured belief cells (a backlog block is made into one
+    /// predictor on first use after each change).
     fn belief(&self, i: usize) -> (&ChannelPredictor, &[bool]) {
         match &self.robots[i].private {
-            Some(p) => (&p.predictor, &p.measured_belief),
+            Some(Private::Copy { predictor, measured_belief }) => (predictor, measured_belief),
+            Some(Private::Block { measured_belief, k0, log, whole, .. }) => {
+                // Cannot fail: the copy's measurements, added as they were to the copy.
+                let (p, _) = whole.get_or_init(|| {
+                    let mut p = self.station.leading(*k0).expect("the station held k0 measurements");
+                    for (q, y) in log {
+                        p.add(*q, *y).expect("as to the copy");
+                    }
+                    (p, log.len())
+                });
+                (p, measured_belief)
+            }
             None => (&self.station, &self.measured_belief),
+        }
+    }
+
+    /// alpha of robot i's belief [dB^2].
+    fn alpha_of(&self, i: usize) -> Result<f64> {
+        match &self.robots[i].private {
+            Some(Private::Copy { predictor, .. }) => Ok(predictor.alpha_db2()),
+            Some(Private::Block { ext, .. }) => ext.alpha_db2(&self.station),
+            None => Ok(self.station.alpha_db2()),
+        }
+    }
+
+    /// Measurements of robot i's belief.
+    fn n_measurements_of(&self, i: usize) -> usize {
+        match &self.robots[i].private {
+            Some(Private::Copy { predictor, .. }) => predictor.n_measurements(),
+            Some(Private::Block { ext, .. }) => self.station.n_measurements() + ext.len(),
+            None => self.station.n_measurements(),
         }
     }
 
@@ -168,6 +223,8 @@ struct Move {
     alpha_hat: f64,
     p_connect: f64,
     received: bool,
+    /// `L^-1 r'(S, q)` of a block belief's prediction at q (`Extension::push_solved`).
+    solved: Vec<f64>,
 }
 
 /// A generator that is never drawn from (it fills the moved-out slot of the single-robot episode).
@@ -183,6 +240,9 @@ pub struct Team {
     sim: Sim,
     scenario: TeamScenario,
     ep: Option<Episode>,
+    /// Private beliefs as copies of the station's predictor (`Private::Copy`) rather than blocks
+    /// over it: one robot (the single-robot `Sim` bit for bit) and scenarios that refit.
+    private_copies: bool,
 }
 
 impl Team {
@@ -190,7 +250,19 @@ impl Team {
     pub fn new(scenario: TeamScenario) -> Result<Self> {
         let scenario = scenario.validated()?;
         let sim = Sim::new(scenario.scenario.clone())?;
-        Ok(Self { sim, scenario, ep: None })
+        let private_copies = scenario.n_robots == 1 || scenario.scenario.refit_every > 0;
+        Ok(Self { sim, scenario, ep: None, private_copies })
+    }
+
+    /// A team of the same scenario with no episode (the workspaces and the truth source shared
+    /// with `self`, as `Sim::replicate`).
+    pub(crate) fn replicate(&self) -> Self {
+        Self {
+            sim: self.sim.replicate(),
+            scenario: self.scenario.clone(),
+            ep: None,
+            private_copies: self.private_copies,
+        }
     }
 
     /// The (validated) team scenario.
@@ -297,9 +369,14 @@ impl Team {
         self.sim.reset(seed)?;
         let mut sim_ep = self.sim.ep.take().expect("reset just set it");
         let mut sensing_rng0 = Some(std::mem::replace(&mut sim_ep.sensing_rng, stream_placeholder()));
-        // Sim's reset reserved one row per step; a larger team's station grows by doubling (a
-        // reserve of N rows per step would make every private copy N times larger).
-        let station = sim_ep.predictor;
+        // Sim's reset reserved one row per step. With backlog blocks (no private copies) the station
+        // reserves N rows per step, so that it never re-lays out its belief rows within an episode
+        // (pages of the reserve are mapped only when written); with private copies it grows by
+        // doubling (a reserve of N rows per step would make every copy N times larger).
+        let mut station = sim_ep.predictor;
+        if !self.private_copies {
+            station.reserve((n - 1) * self.sim.scenario.max_episode_steps);
+        }
         let free = &self.sim.free_truth_cells;
         let mut robots = Vec::with_capacity(n);
         for i in 0..n {
@@ -356,17 +433,29 @@ impl Team {
                 moved: false,
             });
         }
-        let (obs, team) = self.observe_all(&mut ep, &mut infos, 0);
+        let (obs, team) = self.observe_all(&mut ep, &mut infos, 0)?;
         self.ep = Some(ep);
         Ok((obs, infos, team))
     }
 
     /// Every robot's observation, the beliefs' statistics (stored as the next step's
     /// "before"), and the station's info; fills the infos' belief fields.
-    fn observe_all(&self, ep: &mut Episode, infos: &mut [Info], n_received: usize) -> (Vec<TeamObservation>, TeamInfo) {
+    fn observe_all(
+        &self,
+        ep: &mut Episode,
+        infos: &mut [Info],
+        n_received: usize,
+    ) -> Result<(Vec<TeamObservation>, TeamInfo)> {
         let sim = &self.sim;
-        let (station_maps, station_stats) =
-            sim.belief_maps(&ep.station, &ep.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum);
+        // The station's maps where a robot reads them, else only their statistics (the station's info).
+        let (station_maps, station_stats) = if ep.robots.iter().any(|r| r.private.is_none()) {
+            let (maps, stats) = sim.belief_maps(&ep.station, &ep.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum);
+            (Some(maps), stats)
+        } else {
+            let (mut mean, mut var) = (Vec::new(), Vec::new());
+            ep.station.belief_maps_into(&mut mean, &mut var);
+            (None, sim.map_stats(&mean, &var, &ep.truth_on_belief, ep.truth_sq_sum))
+        };
         ep.stats = station_stats;
         let normalised: Vec<[f32; 2]> = ep
             .robots
@@ -379,16 +468,22 @@ impl Team {
         let mut out = Vec::with_capacity(ep.robots.len());
         for (i, info) in infos.iter_mut().enumerate() {
             let (maps, stats) = match &ep.robots[i].private {
-                Some(p) => sim.belief_maps(&p.predictor, &p.measured_belief, &ep.truth_on_belief, ep.truth_sq_sum),
-                None => (station_maps.clone(), station_stats),
+                Some(Private::Copy { predictor, measured_belief }) => {
+                    sim.belief_maps(predictor, measured_belief, &ep.truth_on_belief, ep.truth_sq_sum)
+                }
+                Some(Private::Block { ext, measured_belief, .. }) => {
+                    let (mut mean, mut var) = (Vec::new(), Vec::new());
+                    ext.belief_maps_into(&ep.station, &mut mean, &mut var)?;
+                    sim.maps_of(&mean, &var, measured_belief, &ep.truth_on_belief, ep.truth_sq_sum)
+                }
+                None => (station_maps.clone().expect("made where a robot reads the station"), station_stats),
             };
+            info.n_measurements = ep.n_measurements_of(i);
             let r = &mut ep.robots[i];
             r.stats = stats;
             info.anmse = stats.anmse;
             info.anmse_realized = stats.anmse_realized;
             info.prediction_mse = stats.mse_db2;
-            info.n_measurements =
-                r.private.as_ref().map_or(ep.station.n_measurements(), |p| p.predictor.n_measurements());
             let others = normalised.iter().enumerate().filter(|(j, _)| *j != i).flat_map(|(_, p)| *p).collect();
             out.push(TeamObservation { obs: sim.observation(maps, r.pos, &ep.kf, ep.t), others });
         }
@@ -400,7 +495,7 @@ impl Team {
             n_measurements: ep.station.n_measurements(),
             n_received,
         };
-        (out, team)
+        Ok((out, team))
     }
 
     /// One step of every robot (`actions[i]` is robot i's, as `Sim::step`'s); see the module docs.
@@ -451,9 +546,10 @@ impl Team {
                 m: (cell, c, y),
                 new: !ep.knows(i, cell),
                 var: f64::NAN,
-                alpha_hat: ep.belief(i).0.alpha_db2(),
+                alpha_hat: ep.alpha_of(i)?,
                 p_connect: f64::NAN,
                 received: y >= s.threshold_db,
+                solved: Vec::new(),
             });
         }
         // The first robot to deliver, if it reads the station's belief and brings a new
@@ -466,14 +562,24 @@ impl Team {
         let centres: Vec<Point> = on_station.iter().map(|&i| moves[i].m.1).collect();
         let mut predicted = vec![(f64::NAN, f64::NAN); n];
         if !centres.is_empty() {
-            let (mean, var) = ep.station.predict_many(&centres)?;
-            for (k, &i) in on_station.iter().enumerate() {
+            // With the solves kept: a robot whose packet drops goes on with its own in its first
+            // backlog block (one solve, as `Sim`'s).
+            let ((mean, var), ws) = ep.station.predict_solved(&centres)?;
+            for ((k, &i), w) in on_station.iter().enumerate().zip(ws) {
                 predicted[i] = (mean[k], var[k]);
+                moves[i].solved = w;
             }
         }
         for (i, p) in predicted.iter_mut().enumerate() {
-            if let Some(private) = &ep.robots[i].private {
-                *p = private.predictor.predict(moves[i].m.1)?;
+            match &ep.robots[i].private {
+                Some(Private::Copy { predictor, .. }) => *p = predictor.predict(moves[i].m.1)?,
+                Some(Private::Block { ext, .. }) => {
+                    // Its solve goes on to its own add after the deliveries (one solve, as `Sim`'s).
+                    let (out, ws) = ext.predict_solved(&ep.station, moves[i].m.1)?;
+                    *p = out;
+                    moves[i].solved = ws;
+                }
+                None => {}
             }
         }
 
@@ -517,40 +623,78 @@ impl Team {
         }
         // A robot whose packet was dropped: its belief gets what the station received and its
         // own new measurement, which joins its backlog.
-        for (i, mv) in moves.iter().enumerate() {
+        for (i, mv) in moves.iter_mut().enumerate() {
             if mv.received {
                 continue;
             }
             let (measured_truth, measured_belief, station) = (&ep.measured_truth, &ep.measured_belief, &ep.station);
             let r = &mut ep.robots[i];
-            if let Some(p) = &mut r.private {
-                for m in &delivered {
-                    if !r.backlog.iter().any(|b| b.0 == m.0) {
-                        p.predictor.add(m.1, m.2)?;
-                        if let Some(b) = sim.belief_ws.cell_of(m.1) {
-                            p.measured_belief[b] = true;
+            match &mut r.private {
+                Some(Private::Copy { predictor, measured_belief }) => {
+                    for m in &delivered {
+                        if !r.backlog.iter().any(|b| b.0 == m.0) {
+                            predictor.add(m.1, m.2)?;
+                            if let Some(b) = sim.belief_ws.cell_of(m.1) {
+                                measured_belief[b] = true;
+                            }
                         }
                     }
                 }
+                Some(Private::Block { ext, log, .. }) => {
+                    ext.sync(station)?;
+                    log.extend(delivered.iter().filter(|m| !r.backlog.iter().any(|b| b.0 == m.0)).map(|m| (m.1, m.2)));
+                }
+                None => {}
             }
             // Not new any more if another robot delivered the same cell this step.
             if mv.new && !measured_truth[mv.m.0] {
-                let p = r.private.get_or_insert_with(|| Private {
-                    predictor: station.clone(),
-                    measured_belief: measured_belief.clone(),
-                });
-                p.predictor.add(mv.m.1, mv.m.2)?;
-                if let Some(b) = sim.belief_ws.cell_of(mv.m.1) {
-                    p.measured_belief[b] = true;
+                if r.private.is_none() {
+                    r.private = Some(if self.private_copies {
+                        Private::Copy { predictor: station.clone(), measured_belief: measured_belief.clone() }
+                    } else {
+                        let (ext, k0) = (Extension::new(station)?, station.n_measurements());
+                        let (measured_belief, log, whole) = (Vec::new(), Vec::new(), OnceLock::new());
+                        Private::Block { ext, measured_belief, k0, log, whole }
+                    });
+                }
+                match r.private.as_mut().expect("set above") {
+                    Private::Copy { predictor, measured_belief } => {
+                        predictor.add(mv.m.1, mv.m.2)?;
+                        if let Some(b) = sim.belief_ws.cell_of(mv.m.1) {
+                            measured_belief[b] = true;
+                        }
+                    }
+                    Private::Block { ext, log, .. } => {
+                        ext.push_solved(station, mv.m.1, mv.m.2, std::mem::take(&mut mv.solved))?;
+                        log.push((mv.m.1, mv.m.2));
+                    }
                 }
                 r.backlog.push(mv.m);
+            }
+            if let Some(Private::Block { measured_belief: mine, log, whole, .. }) = &mut r.private {
+                // The station's cells and the backlog's.
+                mine.clone_from(measured_belief);
+                for m in &r.backlog {
+                    if let Some(b) = sim.belief_ws.cell_of(m.1) {
+                        mine[b] = true;
+                    }
+                }
+                // A copy once asked for is kept up, as the copy was.
+                if let Some((p, applied)) = whole.get_mut() {
+                    for (q, y) in &log[*applied..] {
+                        p.add(*q, *y)?;
+                    }
+                    *applied = log.len();
+                }
             }
         }
         if s.refit_every > 0 && (ep.t + 1) % s.refit_every == 0 {
             ep.station.refit()?;
             for r in &mut ep.robots {
-                if let Some(p) = &mut r.private {
-                    p.predictor.refit()?;
+                match &mut r.private {
+                    Some(Private::Copy { predictor, .. }) => predictor.refit()?,
+                    Some(Private::Block { .. }) => unreachable!("a scenario that refits keeps private copies"),
+                    None => {}
                 }
             }
         }
@@ -588,7 +732,7 @@ impl Team {
             })
             .collect();
         let n_received = moves.iter().filter(|m| m.received).count();
-        let (obs, team) = self.observe_all(ep, &mut infos, n_received);
+        let (obs, team) = self.observe_all(ep, &mut infos, n_received)?;
         let terms: Vec<f64> = (0..n)
             .map(|i| {
                 let (mv, info, before, after) = (&moves[i], &infos[i], &befores[i], &ep.robots[i].stats);
