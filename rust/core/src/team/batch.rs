@@ -139,28 +139,18 @@ impl BatchTeam {
 mod tests {
     use rand::{Rng, RngExt, SeedableRng};
 
+    use super::super::tests::small;
     use super::*;
-    use crate::sim::{Scenario, Value};
+    use crate::sim::Value;
 
-    /// A small team scenario with dead zones (T = -40 dB: backlogs build and drain) and short
-    /// episodes (autoreset within the test).
+    /// `team::tests`' small scenario (dead zones at T = -40 dB: backlogs build and drain) with
+    /// short episodes (autoreset within the test).
     fn scenario(n: usize, discrete: bool) -> TeamScenario {
-        let f = |v: &[f64]| Value::List(v.iter().map(|x| Value::Float(*x)).collect());
-        let mut kv = vec![
-            ("x", f(&[0.0, 20.0])),
-            ("y", f(&[0.0, 20.0])),
-            ("base_station", f(&[14.1, 14.1])),
-            ("map_shape", Value::Int(8)),
-            ("prior_fraction", Value::Float(0.02)),
-            ("target_x0", f(&[5.0, 5.0])),
-            ("threshold_db", Value::Float(-40.0)),
-            ("max_episode_steps", Value::Int(7)),
-        ];
+        let mut extra = vec![("max_episode_steps", Value::Int(7))];
         if discrete {
-            kv.push(("action_type", Value::Str("discrete".into())));
+            extra.push(("action_type", Value::Str("discrete".into())));
         }
-        let s = Scenario::preset("paper_tracking").unwrap().with_overrides(kv).unwrap();
-        TeamScenario { scenario: s, n_robots: n, robot_starts: None }
+        TeamScenario { scenario: small("target_tracking", &extra), n_robots: n, robot_starts: None }
     }
 
     fn actions(m: usize, n: usize, discrete: bool, rng: &mut impl Rng) -> Vec<Action> {

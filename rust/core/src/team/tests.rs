@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 
 /// A small scenario (as `sim::tests`): 20 m x 20 m at 0.5 m, 8 x 8 belief map, T = -40 dB so
 /// that the link is lost ~8 m from q_b (many dropped packets, backlogs that build and drain).
-fn small(task: &str, extra: &[(&str, Value)]) -> Scenario {
+pub(super) fn small(task: &str, extra: &[(&str, Value)]) -> Scenario {
     let f = |v: &[f64]| Value::List(v.iter().map(|x| Value::Float(*x)).collect());
     let mut kv: Vec<(&str, Value)> = vec![
         ("task", Value::Str(task.into())),
