@@ -121,11 +121,14 @@ class _Random:
 
 class TeamSB3Policy:
     """A shared-parameter SB3 agent (``model.zip``, with ``vecnormalize.pkl`` beside it if present): every robot's
-    action from its own observation, in one deterministic forward pass over the robots."""
+    action from its own observation, in one deterministic forward pass over the robots. An agent trained with
+    ``robot_index=True`` (its observation space has ``index``) gets each robot's one-hot index added to the
+    observation of an env without it, so it runs paired with the planners in the same env."""
 
     def __init__(self, path: str | Path):
         import pickle
 
+        from commaware.team import INDEX_KEY, index_entries
         from stable_baselines3 import PPO
 
         path = Path(path)
@@ -134,6 +137,8 @@ class TeamSB3Policy:
             raise ValueError(f"invalid team_sb3 path: {str(path)!r} holds no model.zip")
         self.path = model
         self.model = PPO.load(str(model), device="cpu")
+        self._index_key, self._index_entries = INDEX_KEY, index_entries
+        self.indexed = INDEX_KEY in getattr(self.model.observation_space, "spaces", {})  # trained with robot_index
         self.vecnormalize = None
         stats = model.with_name("vecnormalize.pkl")
         if stats.is_file():
@@ -147,6 +152,8 @@ class TeamSB3Policy:
     def actions(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
         agents = env.possible_agents
         batch = {k: np.stack([obs[a][k] for a in agents]) for k in obs[agents[0]]}
+        if self.indexed and self._index_key not in batch:
+            batch[self._index_key] = self._index_entries(len(agents))
         if self.vecnormalize is not None and self.vecnormalize.norm_obs:
             batch = self.vecnormalize.normalize_obs(batch)
         a, _ = self.model.predict(batch, deterministic=True)

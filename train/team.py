@@ -8,7 +8,9 @@ weights, only slower. One policy acts for every robot (shared parameters), each 
 belief's maps, the station's target estimate relative to it, the others' positions); every robot of a team gets
 the team's shared reward. The network and PPO settings are those of single-robot PPO from scratch
 (``train/configs/tracking_ppo.yaml``: MapCNN on the maps cropped to 33 x 33 cells around the robot, reward
-``neg_trace_p``, i.e. minus the station's tr P once per step, normalised by VecNormalize).
+``neg_trace_p``, i.e. minus the station's tr P once per step, normalised by VecNormalize). ``--robot-index`` adds
+each robot's one-hot index to its observation (the env keyword ``robot_index=True``, recorded in the agent's
+``overrides``), so the shared policy can act differently for robots on nearly identical observations.
 
 Seeds (:mod:`baselines.seeds`): team k of the batch is reset with ``train`` seed ``seed + k`` (its generator then
 draws every later episode); a resumed run takes the next block. Checkpoints: ``DIR/checkpoints/<steps>/`` every
@@ -216,7 +218,7 @@ def train(
 def _team_size(preset: str, overrides: dict[str, Any]) -> int:
     from commaware import _core
 
-    kw = {k: v for k, v in overrides.items() if k not in ("task",)}
+    kw = {k: v for k, v in overrides.items() if k not in ("task", "robot_index")}
     return _core.Team(preset, **kw).n_robots
 
 
@@ -269,6 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--checkpoint-freq", type=int, default=40_960)
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--robot-index", action="store_true", help="add the robot's one-hot index to its observation")
     ap.add_argument("--vec", default="native", choices=VEC_ENVS, help="the vector env (the same steps, module docs)")
     ap.add_argument("--export", default=None, metavar="CHECKPOINT", help="export this checkpoint folder and exit")
     ap.add_argument("--name", default=None, help="the exported agent's folder name (with --export)")
@@ -288,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
         args.seed,
         args.checkpoint_freq,
         args.resume,
+        {"robot_index": True} if args.robot_index else None,
         log=log,
         command=command,
         vec=args.vec,

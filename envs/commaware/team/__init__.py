@@ -17,7 +17,10 @@ reach the station, a robot plans on the station's belief plus its own undelivere
   episode ends (truncation after ``max_cycles`` steps, default the scenario's ``max_episode_steps``).
 - **Observation** of each robot: the single-robot ``Dict`` of :mod:`commaware.envs` from its own belief
   (``maps``, ``robot``, ``target`` relative to it, ``time``, ``gamma``) plus ``others``: the other robots'
-  positions, (N - 1, 2), normalised to [-1, 1] as ``robot``.
+  positions, (N - 1, 2), normalised to [-1, 1] as ``robot``. With ``robot_index=True`` also ``index``: the
+  one-hot (N,) of the robot's index (robot i: 1 at entry i), so that one shared policy can tell the robots apart
+  on nearly identical observations (the default, ``False``, leaves the observation as it is; SuperSuit's
+  ``agent_indicator_v0`` only takes Box and Discrete observations, not this ``Dict``).
 - **Action**: the single-robot action space (``Box(-1, 1, (2,))`` or ``Discrete``).
 - **Reward**: shared, the team's objective (tracking: the sum of the robots' information terms, or minus
   the station's tr P; channel learning: the decrease of the station's averaged variance over alpha);
@@ -44,15 +47,36 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from commaware import _core
 from commaware.envs import RENDER_FPS, action_space
 
-__all__ = ["TASKS", "TeamEnv", "env", "parallel_env"]
+__all__ = ["INDEX_KEY", "TASKS", "TeamEnv", "check_robot_index", "env", "index_entries", "index_space", "parallel_env"]
 
 #: task -> default preset.
 TASKS = {"target_tracking": "team_tracking", "channel_learning": "team_learning", "comm_aware": "team_tracking"}
 
+#: The observation entry of ``robot_index=True``.
+INDEX_KEY = "index"
+
+
+def index_entries(n_robots: int) -> np.ndarray:
+    """The ``index`` entries of a team's N robots: row i is robot i's one-hot (N,), float32."""
+    return np.eye(n_robots, dtype=np.float32)
+
+
+def index_space(n_robots: int) -> spaces.Box:
+    """The space of one robot's ``index`` entry: ``Box(0, 1, (N,))``."""
+    return spaces.Box(low=0.0, high=1.0, shape=(n_robots,), dtype=np.float32)
+
+
+def check_robot_index(robot_index: Any) -> bool:
+    """``robot_index`` as a bool; ``TypeError`` naming it otherwise."""
+    if not isinstance(robot_index, (bool, np.bool_)):
+        raise TypeError(f"invalid robot_index: a bool, got {robot_index!r}")
+    return bool(robot_index)
+
 
 class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
-    """A team of robots (module docs); ``TeamEnv(task, preset, max_cycles, **overrides)``, the overrides the keys
-    of ``Scenario`` plus ``n_robots`` and ``robot_starts``."""
+    """A team of robots (module docs); ``TeamEnv(task, preset, max_cycles, render_mode, robot_index, **overrides)``,
+    the overrides the keys of ``Scenario`` plus ``n_robots`` and ``robot_starts``; ``robot_index=True`` adds the
+    robot's one-hot ``index`` to its observation."""
 
     metadata: ClassVar[dict[str, Any]] = {
         "name": "commaware_team_v0",
@@ -67,9 +91,11 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
         scenario: str | None = None,
         max_cycles: int | None = None,
         render_mode: str | None = None,
+        robot_index: bool = False,
         **overrides: Any,
     ):
-        EzPickle.__init__(self, task, scenario, max_cycles, render_mode, **overrides)  # pickled by its arguments
+        EzPickle.__init__(self, task, scenario, max_cycles, render_mode, robot_index, **overrides)  # by its arguments
+        self.robot_index = check_robot_index(robot_index)
         if task not in TASKS:
             raise ValueError(f"invalid task: {task!r}, expected one of {sorted(TASKS)}")
         if "task" in overrides:
@@ -89,13 +115,19 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
         self.agents: list[str] = []
         bounds = self._team.observation_bounds()
         single = action_space(self._team.scenario)
-        self._obs_spaces = {
-            a: spaces.Dict({k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()})
-            for a in self.possible_agents
-        }
+        self._obs_spaces = {a: self._observation_space(bounds) for a in self.possible_agents}
+        self._index = index_entries(self._team.n_robots)
         self._act_spaces = {a: action_space(self._team.scenario) for a in self.possible_agents}
         self._discrete = isinstance(single, spaces.Discrete)
         self._np_random: np.random.Generator | None = None
+
+    def _observation_space(self, bounds: dict[str, Any]) -> spaces.Dict:
+        boxes: dict[str, spaces.Space[Any]] = {
+            k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()
+        }
+        if self.robot_index:
+            boxes[INDEX_KEY] = index_space(self._team.n_robots)
+        return spaces.Dict(boxes)
 
     def observation_space(self, agent: str) -> spaces.Space[Any]:
         return self._obs_spaces[agent]
@@ -150,6 +182,9 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
         return out
 
     def _per_agent(self, obs: list[dict[str, np.ndarray]]) -> dict[str, dict[str, np.ndarray]]:
+        if self.robot_index:
+            for i, o in enumerate(obs):
+                o[INDEX_KEY] = self._index[i].copy()
         return dict(zip(self.possible_agents, obs, strict=True))
 
     def planner_actions(self, team: str, objective: str, **kwargs: Any) -> dict[str, Any]:

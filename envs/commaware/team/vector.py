@@ -9,6 +9,7 @@ base_class="gymnasium")`` gives (a test), so shared-parameter training (:mod:`tr
 
 - **Layout**: ``num_envs = num_teams * N``; row ``k N + i`` is robot ``i`` of team ``k`` (observations, rewards,
   terminations, truncations, infos). Actions come in the same rows: float (M N, 2) or int (M N,).
+  ``robot_index=True``: row k N + i's ``index`` is robot i's one-hot (N,), as ``TeamEnv(robot_index=True)``'s.
 - **Rewards**: every robot of a team gets the team's shared reward (float32, as SuperSuit).
   ``infos[row]`` is :class:`commaware.team.TeamEnv`'s info of that robot (``term``, ``team``, the single-robot
   keys).
@@ -36,7 +37,7 @@ from gymnasium.vector.utils import batch_space
 
 from commaware import _core
 from commaware.envs import RENDER_FPS, action_space
-from commaware.team import TASKS
+from commaware.team import INDEX_KEY, TASKS, check_robot_index, index_entries, index_space
 
 __all__ = ["TeamVectorEnv"]
 
@@ -63,11 +64,13 @@ class TeamVectorEnv(VectorEnv):
         scenario: str | None = None,
         max_cycles: int | None = None,
         num_threads: int | None = None,
+        robot_index: bool = False,
         **overrides: Any,
     ):
         """Args:
         num_teams: number of teams M.
-        task, scenario, max_cycles, **overrides: as :class:`commaware.team.TeamEnv`'s.
+        task, scenario, max_cycles, robot_index, **overrides: as :class:`commaware.team.TeamEnv`'s
+            (``robot_index=True``: row k N + i's ``index`` is robot i's one-hot (N,)).
         num_threads: threads stepping the batch, the calling one included (``None``: one per core, or
             ``RAYON_NUM_THREADS``); results do not depend on it.
         """
@@ -83,8 +86,10 @@ class TeamVectorEnv(VectorEnv):
             "scenario": scenario,
             "max_cycles": max_cycles,
             "num_threads": num_threads,
+            "robot_index": robot_index,
             **overrides,
         }
+        self.robot_index = check_robot_index(robot_index)
         if max_cycles is not None:
             if "max_episode_steps" in overrides:
                 raise ValueError("invalid max_cycles: give max_cycles or max_episode_steps, not both")
@@ -96,9 +101,13 @@ class TeamVectorEnv(VectorEnv):
         self.num_envs = self.num_teams * self.n_robots
         self.render_mode = None
         bounds = self._batch.observation_bounds()
-        self.single_observation_space = spaces.Dict(
-            {k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()}
-        )
+        boxes: dict[str, spaces.Space[Any]] = {
+            k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()
+        }
+        if self.robot_index:
+            boxes[INDEX_KEY] = index_space(self.n_robots)
+        self.single_observation_space = spaces.Dict(boxes)
+        self._index = np.tile(index_entries(self.n_robots), (self.num_teams, 1))  # row k N + i: robot i's one-hot
         self.single_action_space = action_space(self._batch.scenario)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -126,7 +135,7 @@ class TeamVectorEnv(VectorEnv):
             first = np.array([rng.integers(0, _SEED_HIGH) for rng in self._rngs], dtype=np.uint64)
         self._next_seeds = np.array([rng.integers(0, _SEED_HIGH) for rng in self._rngs], dtype=np.uint64)
         obs, infos, teams = self._batch.reset(first)
-        return obs, self._infos(infos, teams, np.zeros(self.num_envs))
+        return self._with_index(obs), self._infos(infos, teams, np.zeros(self.num_envs))
 
     def step(
         self, actions: Any
@@ -135,7 +144,9 @@ class TeamVectorEnv(VectorEnv):
         obs, rewards, terms, truncated, infos, teams, finals = self._batch.step(actions, self._next_seeds)
         n = self.n_robots
         out_infos = self._infos(infos, teams, terms)
+        obs = self._with_index(obs)
         for k, last_obs, _last_infos, _last_team in finals:
+            last_obs = self._with_index(last_obs, self._index[: self.n_robots])
             # SuperSuit's MarkovVectorEnv: the ended step's info, updated with the reset's, plus the last obs.
             for i in range(n):
                 out_infos[k * n + i] = {
@@ -152,6 +163,12 @@ class TeamVectorEnv(VectorEnv):
             truncs,
             out_infos,
         )
+
+    def _with_index(self, obs: dict[str, np.ndarray], index: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """``obs`` with the ``index`` entry (``robot_index=True``; ``index`` the rows' one-hots, default all rows)."""
+        if self.robot_index:
+            obs[INDEX_KEY] = (self._index if index is None else index).copy()
+        return obs
 
     def _infos(self, infos: dict[str, np.ndarray], teams: dict[str, np.ndarray], terms: np.ndarray) -> list[dict]:
         """One info dict per robot, as ``TeamEnv``'s: the single-robot keys, ``term`` and ``team`` (Python
