@@ -59,7 +59,7 @@ def test_team_record_reproduces(path, tmp_path):
             next(it)
         elif arg != "--no-plots":
             keep.append(arg)
-    if any("agent" in p for p in data["agents"]):
+    if data["agents"]:
         pytest.importorskip("stable_baselines3")
     out = tmp_path / "run"
     assert team.main([*keep, "--episodes", "2", "--out", str(out), "--no-plots", "--resamples", "50"]) == 0
@@ -69,7 +69,7 @@ def test_team_record_reproduces(path, tmp_path):
     for row in rows:
         recorded = data["per_episode"][f"{row['env']}|{row['scenario']}"][row["policy"]]
         i = recorded["seed"].index(int(row["seed"]))
-        rel = 1e-6 if row["policy"].startswith("agent") else 0.0
+        rel = 1e-6 if row["policy"].startswith(("agent", "team_sb3:")) else 0.0
         for key in ("mean_trace_p", "final_anmse", "episode_return", "delivery_ratio"):
             # The return sums the robots' terms; a disconnected robot's connection probability comes from its backlog
             # block, equal to the private copy's that made the file to rounding (commaware_core::team's tests), so
