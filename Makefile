@@ -107,6 +107,9 @@ team-final-rows: setup-train
 		--record docs/team_results/team_learning_test.json
 	$(TEAM) --preset team_tracking --policies independent:tgt,agent --reference independent:tgt --episodes 200 \
 		--out runs/team_test/team_tracking_agent --record train/agents/team/team_tracking/test.json
+	$(TEAM) --preset team_tracking --policies independent:tgt,team_sb3:train/agents/team/team_tracking_indexed \
+		--reference independent:tgt --episodes 200 --out runs/team_test/team_tracking_indexed \
+		--record train/agents/team/team_tracking_indexed/test.json
 
 # The channel-prediction demo (fit, predict, demo.png).
 demo-channel: setup
