@@ -140,3 +140,21 @@ def test_an_indexed_agent_runs_in_the_plain_evaluation_env_and_reads_the_index(t
     assert not np.array_equal(acts["robot_0"], acts["robot_1"])
     res = team_eval.evaluate("team_tracking", [f"team_sb3:{tmp_path}"], [10_000], small, plots=False)
     assert res.records[0].n_steps == 5 and np.isfinite(res.records[0].mean_trace_p)
+
+
+@pytest.mark.slow
+def test_train_team_robot_index_trains_an_indexed_agent(tmp_path):
+    """``python -m train.team --robot-index``: the option reaches the vector env and the agent's record."""
+    pytest.importorskip("stable_baselines3")
+    import json
+
+    from baselines import team as team_eval
+    from train import team as team_train
+
+    out = tmp_path / "run"
+    argv = ["--out", str(out), "--total-timesteps", "2048", "--checkpoint-freq", "2048", "--robot-index"]
+    assert team_train.main(argv) == 0
+    progress = json.loads((out / "checkpoints" / "2048" / "progress.json").read_text())
+    assert progress["overrides"] == {"reward_mode": "neg_trace_p", "robot_index": True}
+    policy = team_eval.TeamSB3Policy(out / "checkpoints" / "2048")
+    assert policy.indexed and policy.model.observation_space["index"].shape == (2,)
