@@ -17,6 +17,9 @@ and works on a single env (one observation, one action) and on the native vector
 | ``nonmyopic`` | receding-horizon beam search; ``horizon``, ``beam_width`` (default: ``NONMYOPIC_DEFAULTS``), |
 |  | ``objective``, ``gamma``; ``value=PATH``: a learned leaf value (:mod:`baselines.leaf_value`) added to the |
 |  | final paths' objectives (``nonmyopic:value=train/agents/X,horizon=12,beam_width=16``) |
+| ``clairvoyant`` | the clairvoyant reference: ``nonmyopic``'s search (same options, no ``value``) given the truth, |
+|  | P(connected) = 1{true SNR >= T} and the target's true path (``Sim.clairvoyant_action``). An analysis |
+|  | tool, the floor of what a planner could reach: it reads the truth, so it is never a baseline for agents |
 | ``sb3:[algo:]path.zip`` | an SB3 checkpoint (algo: ``agent.json``'s, else ``ppo``), ``vecnormalize.pkl`` if present |
 |  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`); |
 |  | ``sb3:RUN_DIR``, a ``train.ppo`` run folder: its ``model.zip``, else its last ``checkpoint/model.zip`` |
@@ -102,7 +105,7 @@ NONMYOPIC_DEFAULTS: Mapping[str, int] = {
 }
 
 #: Every policy name ``make_policy`` knows.
-POLICY_NAMES = (*_GREEDY, "random", "lawnmower", "nonmyopic", "sb3", "agent")
+POLICY_NAMES = (*_GREEDY, "random", "lawnmower", "nonmyopic", "clairvoyant", "sb3", "agent")
 
 #: The committed agents (``train/agents`` of the checkout), one folder per env and preset.
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "train" / "agents"
@@ -114,6 +117,7 @@ _OPTIONS: dict[str, tuple[str, ...]] = {
     "random": (),
     "lawnmower": (),
     "nonmyopic": ("objective", "gamma", "horizon", "beam_width", "value"),
+    "clairvoyant": ("objective", "gamma", "horizon", "beam_width"),
     "sb3": ("algo", "path"),
     "agent": ("variant",),
 }
@@ -222,14 +226,14 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
     if unknown:
         valid = ", ".join(_OPTIONS[name]) or "none"
         raise ValueError(f"unknown option(s) {', '.join(unknown)} of policy {name!r}; valid options: {valid}")
-    if name == "nonmyopic":
+    if name in ("nonmyopic", "clairvoyant"):
         for key in ("horizon", "beam_width"):
             value = options.get(key, NONMYOPIC_DEFAULTS[key])
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"invalid {key} of policy 'nonmyopic': a positive integer, got {value!r}")
+                raise ValueError(f"invalid {key} of policy {name!r}: a positive integer, got {value!r}")
         objective = options.get("objective")
         if objective is not None and objective not in OBJECTIVES:
-            raise ValueError(f"invalid objective {objective!r} of policy 'nonmyopic'; valid: {', '.join(OBJECTIVES)}")
+            raise ValueError(f"invalid objective {objective!r} of policy {name!r}; valid: {', '.join(OBJECTIVES)}")
         if options.get("value") is not None:
             if options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]) < 2:
                 raise ValueError("invalid value of policy 'nonmyopic': a leaf value needs horizon >= 2")
@@ -483,6 +487,43 @@ class PlannerPolicy(Policy):
         return action, state
 
 
+class ClairvoyantPolicy(Policy):
+    """The clairvoyant reference (``Sim.clairvoyant_action``): the ``nonmyopic`` beam search given the truth.
+
+    An analysis tool, not a policy to compare agents with: it reads the true channel (P(connected) =
+    1{true SNR >= T} per truth cell, what decides delivery) and the target's true path x(t+1..t+H), so its
+    metric is the floor of what the search could reach with a perfect belief. With ``chnl`` (ChannelLearning-v0)
+    it is the planner itself: kriging variances do not depend on the values, so the truth adds nothing.
+    Single envs only (a native vector env has no ``clairvoyant_action``).
+
+    Args:
+        env: a single (wrapped) commaware env.
+        objective: one of ``OBJECTIVES``; ``None``: the env's task objective (as ``nonmyopic``).
+        gamma: the weight of J_chnl for ``"tot"``; ``None`` uses the scenario's schedule.
+        horizon, beam_width: the search's H and B.
+    """
+
+    def __init__(self, env: Any, objective: str | None, gamma: float | None, horizon: int, beam_width: int):
+        native, vector = _bind(env)
+        if vector or not hasattr(native, "clairvoyant_action"):
+            raise ValueError("invalid env of policy 'clairvoyant': a single commaware env (not a vector env)")
+        self._env = native
+        self.objective = objective or _TASK_OBJECTIVE[native.scenario.to_dict()["task"]]
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"invalid objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
+        self.gamma = gamma
+        self.options = {"horizon": horizon, "beam_width": beam_width}
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        return self._env.clairvoyant_action(self.objective, self.gamma, **self.options), state
+
+
 class RandomPolicy(Policy):
     """Uniform over the action space; ``reset(seed)`` seeds it from the episode seed (paired, reproducible).
 
@@ -723,6 +764,14 @@ def make_policy(spec: str | Mapping[str, Any] | PolicySpec, env: Any) -> Policy:
             horizon=options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
             beam_width=options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
             **({} if value is None else {"value": load_value(value)}),
+        )
+    elif parsed.name == "clairvoyant":
+        policy = ClairvoyantPolicy(
+            env,
+            options.get("objective"),
+            options.get("gamma"),
+            horizon=options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
+            beam_width=options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
         )
     elif parsed.name == "random":
         policy = RandomPolicy(env)

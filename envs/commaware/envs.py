@@ -168,6 +168,19 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
         ``features`` (B, len(LEAF_FEATURES)), ``values``, ``scores``, ``chosen``."""
         return self._sim.planner_leaves(objective, gamma, horizon, beam_width, value)
 
+    def clairvoyant_action(
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int = _core.NONMYOPIC_HORIZON,
+        beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
+    ) -> Any:
+        """The clairvoyant reference's action (``Sim.clairvoyant_action``): the beam search of ``planner_action``
+        given the truth, P(connected) = 1{true SNR >= T} per truth cell and the target's true path x(t+1..t+H)
+        (``Sim.clairvoyance``). An analysis tool (the floor of what a planner could reach), not a policy: it
+        reads the truth. The episode is unchanged by calling it."""
+        return self._sim.clairvoyant_action(objective, gamma, horizon, beam_width)
+
     def __reduce__(self) -> tuple[Any, ...]:
         # Pickles by its config (preset + overrides); the unpickled env is fresh (call reset).
         return (_rebuild, (type(self), self._config))

@@ -534,6 +534,42 @@ impl PySim {
         render_dict(slf.py(), &shared(slf)?.inner)
     }
 
+    /// The clairvoyant reference's action: the beam search of `planner_action` (horizon, beam
+    /// width default `NONMYOPIC_HORIZON` / `NONMYOPIC_BEAM_WIDTH`) with P(connected) and the
+    /// target's path from the truth (`clairvoyance`). An analysis tool, not a policy: it reads
+    /// the truth. It leaves the episode unchanged.
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None))]
+    fn clairvoyant_action<'py>(
+        slf: &Bound<'py, Self>,
+        objective: &str,
+        gamma: Option<f64>,
+        horizon: Option<i64>,
+        beam_width: Option<i64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
+        let hz = nonmyopic_config(horizon, beam_width)?;
+        let sim = &shared(slf)?.inner;
+        action_to_py(py, core(py.detach(|| sim.clairvoyant_action(objective, gamma, &hz)))?)
+    }
+
+    /// The truth the clairvoyant reference plans with (the truth: for analysis, never for a
+    /// policy): `connected`, bool (ny, nx) on the truth grid, whether the true SNR >= T (a packet
+    /// from that cell is received), and `targets` (horizon, 2), x(t+1..t+horizon) [m], the
+    /// target's path of the next steps (drawn from a copy of the episode's generator).
+    fn clairvoyance<'py>(slf: &Bound<'py, Self>, horizon: i64) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let hz = nonmyopic_config(Some(horizon), None)?;
+        let this = shared(slf)?;
+        let (connected, targets) = core(this.inner.clairvoyance(hz.horizon))?;
+        let ws = this.inner.workspace();
+        let d = PyDict::new(py);
+        let connected = numpy::ndarray::Array2::from_shape_vec((ws.ny(), ws.nx()), connected)
+            .expect("one entry per truth cell");
+        d.set_item("connected", numpy::IntoPyArray::into_pyarray(connected, py))?;
+        d.set_item("targets", convert::points_to_py(py, &targets))?;
+        Ok(d)
+    }
+
     /// The true target position x(t) [m], shape (2,) (the truth: for records, never for a policy).
     fn target<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let p = core(shared(slf)?.inner.target())?;

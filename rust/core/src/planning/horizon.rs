@@ -9,6 +9,7 @@
 //! | Prob{connected at p_h} = Q((T - mean) / sd) of the current belief (J_tgt along the path) | `objectives::Evaluator` | - |
 //! | value of a path: sum over h = 1..H of the normalised step values | [`Plan::value`] | - |
 //! | a team robot's path: sum over h of -tr(J_h^-1), J_h the expected information (Eq. 16-18 over the robots) | [`plan_horizon_trace_p`], [`TeamTrace`] | m^2 |
+//! | the clairvoyant reference: 1{Y_dB(c) >= T} and x(t+h) of the truth (an analysis tool, not a policy) | [`plan_horizon_clairvoyant`], [`Clairvoyance`] | -, m |
 //!
 //! See [`plan_horizon`] for why both terms are exact along a path, the move set and the beam's
 //! tie-breaking; `H = 1` is the greedy planner ([`plan`]).
@@ -115,6 +116,8 @@ struct BeliefTable<'a> {
     /// Table index of a belief point outside `cells` (or without cells), by its bits.
     by_bits: HashMap<[u64; 2], usize>,
     points: Vec<Point>,
+    /// The cell of `cells` of each table point (`usize::MAX`: a point outside `cells`).
+    point_cells: Vec<usize>,
     beliefs: Vec<PointBelief>,
     p_connected: Vec<f64>,
     /// C_k(a, b) of pairs of table indices (J_chnl only).
@@ -128,6 +131,7 @@ impl<'a> BeliefTable<'a> {
             by_cell: vec![usize::MAX; ctx.cells.map_or(0, Workspace::n_cells)],
             by_bits: HashMap::new(),
             points: Vec::new(),
+            point_cells: Vec::new(),
             beliefs: Vec::new(),
             p_connected: Vec::new(),
             cov: HashMap::new(),
@@ -143,19 +147,35 @@ impl<'a> BeliefTable<'a> {
             if self.by_cell[c] == usize::MAX {
                 self.by_cell[c] = n;
                 self.points.push(ws.cell_center(c));
+                self.point_cells.push(c);
             }
             return self.by_cell[c];
         }
         *self.by_bits.entry([q[0].to_bits(), q[1].to_bits()]).or_insert_with(|| {
             self.points.push(q);
+            self.point_cells.push(usize::MAX);
             n
         })
     }
 
-    /// Beliefs and P(connected) of the points added since the last call.
-    fn fetch(&mut self, ev: &Evaluator<'_>, predictor: &ChannelPredictor) -> Result<()> {
-        let new = predictor.point_beliefs(&self.points[self.beliefs.len()..])?;
-        self.p_connected.extend(new.iter().map(|b| ev.connection_probability(b.mean_db, b.var_db2)));
+    /// Beliefs and P(connected) of the points added since the last call: the belief's, or with
+    /// `truth` the truth's 1{Y_dB(c) >= T} of the point's cell ([`Clairvoyance`]).
+    fn fetch(&mut self, ev: &Evaluator<'_>, predictor: &ChannelPredictor, truth: Option<&Clairvoyance<'_>>) -> Result<()> {
+        let start = self.beliefs.len();
+        let new = predictor.point_beliefs(&self.points[start..])?;
+        match truth {
+            None => self.p_connected.extend(new.iter().map(|b| ev.connection_probability(b.mean_db, b.var_db2))),
+            Some(tr) => {
+                for &c in &self.point_cells[start..] {
+                    let Some(&connected) = tr.connected.get(c) else {
+                        return Err(CoreError::InvalidState(
+                            "the clairvoyant planner met a position outside the truth cells".into(),
+                        ));
+                    };
+                    self.p_connected.push(if connected { 1.0 } else { 0.0 });
+                }
+            }
+        }
         self.beliefs.extend(new);
         Ok(())
     }
@@ -213,7 +233,7 @@ pub fn plan_horizon(
     if hz.horizon == 1 {
         return plan(ctx, objective, &cfg);
     }
-    Ok(search(ctx, objective, &cfg, &hz, None, None)?.0)
+    Ok(search(ctx, objective, &cfg, &hz, None, None, None)?.0)
 }
 
 /// [`plan_horizon`] that also returns its final paths ([`Leaf`], in beam order) with their
@@ -246,7 +266,7 @@ pub fn plan_horizon_leaves(
     {
         check_all_finite(name, &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
     }
-    let (plan, leaves, _) = search(ctx, objective, &cfg, &hz, Some(leaf), None)?;
+    let (plan, leaves, _) = search(ctx, objective, &cfg, &hz, Some(leaf), None, None)?;
     let (leaves, chosen) = leaves.expect("a leaf context gives leaves");
     Ok((plan, leaves, chosen))
 }
@@ -311,8 +331,63 @@ pub fn plan_horizon_trace_p(
             }
         }
     }
-    let (plan, _, path) = search(ctx, Objective::Tgt, &cfg, &hz, None, Some(team))?;
+    let (plan, _, path) = search(ctx, Objective::Tgt, &cfg, &hz, None, Some(team), None)?;
     Ok((plan, path))
+}
+
+/// The truth that the clairvoyant reference ([`plan_horizon_clairvoyant`]) plans with.
+#[derive(Debug, Clone, Copy)]
+pub struct Clairvoyance<'a> {
+    /// Per cell of [`PlanContext::cells`] (row-major, `n_cells` entries): whether the true SNR
+    /// there is >= T. In the environments a packet sent from a position is received iff the true
+    /// SNR of its truth cell is >= T (Eq. 14, deterministic given the truth), so this is the
+    /// true P(connected), 0 or 1.
+    pub connected: &'a [bool],
+    /// The target's true positions x(t+1), ..., x(t+H) [m], replacing x^(t+h|t) = A^(h-1) x^(t+1|t).
+    pub targets: &'a [Point],
+}
+
+/// The clairvoyant reference: the beam search of [`plan_horizon`] (the same code, moves, beam
+/// and tie-breaking) with P(connected) at each cell from the truth ([`Clairvoyance::connected`])
+/// instead of the belief's Q((T - mean) / sd), and the target's true path
+/// ([`Clairvoyance::targets`]) instead of its prediction. An analysis tool (a floor of what a
+/// planner could reach), not a policy: it reads the truth.
+///
+/// - J_chnl along a path is unchanged: kriging variances do not depend on the values measured,
+///   so the truth adds nothing to it (with `Chnl` this is [`plan_horizon`] bit for bit; with
+///   `Tot` only its J_tgt term changes).
+/// - Needs `ctx.cells` (the truth's grid) and `truth.targets.len() == horizon`.
+/// - With the truth equal to the belief (every P(connected) 0 or 1 and the prediction the
+///   true path) it is [`plan_horizon`] bit for bit for `horizon >= 2`; `horizon = 1` is the
+///   search's candidate scan (without [`plan`]'s refinement).
+pub fn plan_horizon_clairvoyant(
+    ctx: &PlanContext<'_>,
+    objective: Objective,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+    truth: &Clairvoyance<'_>,
+) -> Result<Plan> {
+    let cfg = cfg.validated()?;
+    let hz = hz.validated()?;
+    let Some(cells) = ctx.cells else {
+        return Err(CoreError::invalid("cells", "the clairvoyant planner needs the truth's cells"));
+    };
+    if truth.connected.len() != cells.n_cells() {
+        return Err(CoreError::invalid(
+            "connected",
+            format!("must have one entry per truth cell ({}), got {}", cells.n_cells(), truth.connected.len()),
+        ));
+    }
+    if truth.targets.len() != hz.horizon {
+        return Err(CoreError::invalid(
+            "targets",
+            format!("must have horizon = {} positions, got {}", hz.horizon, truth.targets.len()),
+        ));
+    }
+    for x in truth.targets {
+        check_all_finite("targets", x)?;
+    }
+    Ok(search(ctx, objective, &cfg, &hz, None, None, Some(truth))?.0)
 }
 
 /// The final paths and the index of the chosen one.
@@ -320,7 +395,8 @@ type Leaves = (Vec<Leaf>, usize);
 
 /// The beam search of [`plan_horizon`] (validated `cfg`, `hz`), with the final paths' leaves
 /// when `leaf` is given; with `team` (then `leaf` is `None`) the step value is
-/// [`plan_horizon_trace_p`]'s and the chosen path is returned (otherwise an empty path).
+/// [`plan_horizon_trace_p`]'s and the chosen path is returned (otherwise an empty path); with
+/// `truth` P(connected) and the target's path are the truth's ([`plan_horizon_clairvoyant`]).
 fn search(
     ctx: &PlanContext<'_>,
     objective: Objective,
@@ -328,6 +404,7 @@ fn search(
     hz: &HorizonConfig,
     leaf: Option<&LeafContext<'_>>,
     team: Option<&TeamTrace<'_>>,
+    truth: Option<&Clairvoyance<'_>>,
 ) -> Result<(Plan, Option<Leaves>, TeamPath)> {
     let (cfg, hz) = (*cfg, *hz);
     if objective == Objective::ChnlOptimal {
@@ -346,6 +423,9 @@ fn search(
     for h in 1..hz.horizon {
         let x = targets[h - 1];
         targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
+    }
+    if let Some(tr) = truth {
+        targets.copy_from_slice(tr.targets);
     }
     let first_controls = candidate_controls(&cfg);
     let mut later_controls = vec![[0.0, 0.0]];
@@ -403,7 +483,7 @@ fn search(
             )));
         }
         if fetch {
-            table.fetch(&ev, predictor)?;
+            table.fetch(&ev, predictor, truth)?;
         }
         solved.clear();
         if let Some(tm) = team {

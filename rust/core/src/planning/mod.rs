@@ -27,7 +27,10 @@ pub use greedy::{
     MAX_CANDIDATES, Plan, PlannerConfig, REFINE_ROUNDS, candidate_controls, greedy, greedy_batch, greedy_constrained,
     plan, step,
 };
-pub use horizon::{HorizonConfig, TeamPath, TeamTrace, plan_horizon, plan_horizon_leaves, plan_horizon_trace_p};
+pub use horizon::{
+    Clairvoyance, HorizonConfig, TeamPath, TeamTrace, plan_horizon, plan_horizon_clairvoyant, plan_horizon_leaves,
+    plan_horizon_trace_p,
+};
 pub use lawnmower::{Lawnmower, LawnmowerConfig, Sweep};
 pub use objectives::{
     DEFAULT_THRESHOLD_DB, GammaSchedule, Objective, ObjectiveValue, PlanContext, max_info_trace, objective_values,

@@ -785,6 +785,41 @@ impl Sim {
         }
     }
 
+    /// The clairvoyant reference's action ([`planning::plan_horizon_clairvoyant`]): the beam
+    /// search of [`Sim::planner_action_horizon`] given the truth ([`Sim::clairvoyance`]). An
+    /// analysis tool (the floor of what a planner could reach), not a policy: it reads the
+    /// truth. It draws nothing from the episode's generators, so the episode is unchanged.
+    pub fn clairvoyant_action(&self, objective: &str, gamma: Option<f64>, hz: &HorizonConfig) -> Result<Action> {
+        let hz = hz.validated()?;
+        let (connected, targets) = self.clairvoyance(hz.horizon)?;
+        let (ctx, objective) = self.plan_context(objective, gamma)?;
+        let truth = planning::Clairvoyance { connected: &connected, targets: &targets };
+        let u = planning::plan_horizon_clairvoyant(&ctx, objective, &self.planner, &hz, &truth)?.u;
+        Ok(action_for_control(&self.scenario, u))
+    }
+
+    /// The truth of the next `horizon` steps, what decides them in [`Sim::step`]: per truth cell
+    /// (row-major) whether a packet sent from it is received, 1{Y_dB(c) >= T} (deterministic
+    /// given the true SNR, Eq. 14), and the target's true positions x(t+1), ..., x(t+horizon)
+    /// [m]. The target's path is drawn step by step from the episode's target generator, here
+    /// from a copy of it at the same position (`ChaCha8Rng` is not `Clone`: its serialised state,
+    /// seed, stream and word position; the generator itself is not advanced), so it is exactly
+    /// the path the episode's next steps will take, whatever the robot does.
+    pub fn clairvoyance(&self, horizon: usize) -> Result<(Vec<bool>, Vec<Point>)> {
+        let ep = self.episode()?;
+        let threshold = self.scenario.threshold_db;
+        let connected = ep.truth.snr_db().iter().map(|y| *y >= threshold).collect();
+        let mut rng = ChaCha8Rng::deserialize_state(&ep.target_rng.serialize_state());
+        let mut x = ep.target;
+        let targets = (0..horizon)
+            .map(|_| {
+                x = self.target_model.step(x, &mut rng);
+                x
+            })
+            .collect();
+        Ok((connected, targets))
+    }
+
     /// The planner's view of the current state (the robot's belief, read at truth-cell centres)
     /// and the named objective; `"tot"` with `gamma` `None` takes the scenario's gamma(t).
     fn plan_context(&self, objective: &str, gamma: Option<f64>) -> Result<(PlanContext<'_>, Objective)> {
