@@ -563,8 +563,8 @@ impl PySim {
         let (connected, targets) = core(this.inner.clairvoyance(hz.horizon))?;
         let ws = this.inner.workspace();
         let d = PyDict::new(py);
-        let connected = numpy::ndarray::Array2::from_shape_vec((ws.ny(), ws.nx()), connected)
-            .expect("one entry per truth cell");
+        let connected =
+            numpy::ndarray::Array2::from_shape_vec((ws.ny(), ws.nx()), connected).expect("one entry per truth cell");
         d.set_item("connected", numpy::IntoPyArray::into_pyarray(connected, py))?;
         d.set_item("targets", convert::points_to_py(py, &targets))?;
         Ok(d)

@@ -160,7 +160,12 @@ impl<'a> BeliefTable<'a> {
 
     /// Beliefs and P(connected) of the points added since the last call: the belief's, or with
     /// `truth` the truth's 1{Y_dB(c) >= T} of the point's cell ([`Clairvoyance`]).
-    fn fetch(&mut self, ev: &Evaluator<'_>, predictor: &ChannelPredictor, truth: Option<&Clairvoyance<'_>>) -> Result<()> {
+    fn fetch(
+        &mut self,
+        ev: &Evaluator<'_>,
+        predictor: &ChannelPredictor,
+        truth: Option<&Clairvoyance<'_>>,
+    ) -> Result<()> {
         let start = self.beliefs.len();
         let new = predictor.point_beliefs(&self.points[start..])?;
         match truth {
@@ -640,8 +645,9 @@ mod reference;
 mod tests {
     use super::super::fixtures::{COARSE, brute, ctx, predictor, ws};
     use super::*;
+    use crate::geometry::dist;
     use crate::planning::max_info_trace;
-    use crate::prediction::{ChannelPredictor, PredictorConfig};
+    use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above};
     use crate::tracking::{Mat2, SensingModel};
     use approx::assert_relative_eq;
 
@@ -853,6 +859,96 @@ mod tests {
         assert_eq!(plan.candidate, i);
         assert_relative_eq!(plan.value, best, max_relative = 1e-12);
         assert_eq!(path.len(), 1);
+    }
+
+    #[test]
+    fn the_clairvoyant_search_given_the_belief_as_truth_is_the_search_bit_for_bit() {
+        // A fully known channel (every 5 m cell measured at its centre, no nugget: every
+        // P(connected) of the belief is exactly 0 or 1) and the true target path equal to the
+        // prediction A^h x^(t+1|t): the clairvoyant search is plan_horizon bit for bit.
+        let ws = ws();
+        let cells = Workspace::new((0.0, 50.0), (0.0, 50.0), 5.0, &[]).unwrap();
+        let centres = cells.grid_points();
+        let y: Vec<f64> = centres
+            .iter()
+            .enumerate()
+            .map(|(i, q)| -30.0 * dist(*q, [30.0, 30.0]).log10() - 14.0 + (i as f64 * 0.7).sin())
+            .collect();
+        let mut p = ChannelPredictor::new(PredictorConfig {
+            base_station: [30.0, 30.0],
+            theta: None,
+            alpha_db2: Some(4.0),
+            beta_m: Some(10.0),
+            noise_var_db2: 0.0,
+        })
+        .unwrap();
+        p.fit(&centres, &y).unwrap();
+        let s = SensingModel::DEFAULT;
+        let a: Mat2 = [[0.9, -0.2], [0.25, 0.95]];
+        let x1 = [27.0, 25.0];
+        let mut connected = Vec::new();
+        for q in &centres {
+            let (mean, var) = p.predict(*q).unwrap();
+            let pc = probability_above(mean, var, -55.0);
+            assert!(pc == 0.0 || pc == 1.0, "{q:?}: {pc}");
+            connected.push(pc == 1.0);
+        }
+        assert!(connected.iter().any(|c| *c) && !connected.iter().all(|c| *c));
+        let (mut compared, mut differs) = (0, 0);
+        for robot in [[24.0, 22.0], [9.5, 12.0], [31.5, 31.0], [40.0, 44.0]] {
+            let mut c = ctx(&ws, &p, &s, robot, Some(x1));
+            c.cells = Some(&cells);
+            c.target_a = Some(a);
+            for obj in [Objective::Tgt, Objective::Tot { gamma: 0.4 }, Objective::Chnl, Objective::Unaware] {
+                for (h, b) in [(2, 4), (6, 16), (12, 16), (5, 64)] {
+                    let hz = HorizonConfig { horizon: h, beam_width: b };
+                    let mut targets = vec![x1];
+                    for _ in 1..h {
+                        let x = *targets.last().unwrap();
+                        targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
+                    }
+                    let truth = Clairvoyance { connected: &connected, targets: &targets };
+                    let plain = plan_horizon(&c, obj, &COARSE, &hz).unwrap();
+                    let clair = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &truth).unwrap();
+                    assert_eq!(
+                        (clair.u, clair.candidate, clair.evaluations),
+                        (plain.u, plain.candidate, plain.evaluations)
+                    );
+                    assert_eq!(clair.value.to_bits(), plain.value.to_bits(), "{obj:?} {hz:?}");
+                    // Another truth moves the tracking objectives (not J_chnl: its variances
+                    // do not depend on the values).
+                    let flipped: Vec<bool> = connected.iter().map(|c| !c).collect();
+                    let other = Clairvoyance { connected: &flipped, targets: &targets };
+                    let moved = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &other).unwrap();
+                    if obj == Objective::Chnl || obj == Objective::Unaware {
+                        assert_eq!(moved.value.to_bits(), plain.value.to_bits());
+                    } else if moved.value.to_bits() != plain.value.to_bits() {
+                        differs += 1;
+                    }
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 64);
+        assert!(differs >= 30, "{differs}");
+        // Bad input names its parameter.
+        let c = ctx(&ws, &p, &s, [24.0, 22.0], Some(x1));
+        let hz = HorizonConfig { horizon: 2, beam_width: 4 };
+        let two = [x1, x1];
+        let truth = Clairvoyance { connected: &connected, targets: &two };
+        let e = plan_horizon_clairvoyant(&c, Objective::Tgt, &COARSE, &hz, &truth).unwrap_err();
+        assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "cells"), "{e}");
+        let mut c = c;
+        c.cells = Some(&cells);
+        for (conn, targets, name) in [
+            (&connected[1..], &two[..], "connected"),
+            (&connected[..], &two[..1], "targets"),
+            (&connected[..], &[x1, [f64::NAN, 0.0]][..], "targets"),
+        ] {
+            let truth = Clairvoyance { connected: conn, targets };
+            let e = plan_horizon_clairvoyant(&c, Objective::Tgt, &COARSE, &hz, &truth).unwrap_err();
+            assert!(matches!(&e, CoreError::InvalidParameter { name: n, .. } if n == name), "{e}");
+        }
     }
 
     #[test]
