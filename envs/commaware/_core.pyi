@@ -385,6 +385,18 @@ class Sim:
     ) -> dict[str, Any]:
         """The final paths (beam order): ``action``, ``actions``, ``features`` (B, len(LEAF_FEATURES)), ``values``,
         ``scores``, ``chosen``; ``horizon``/``beam_width`` None: ``NONMYOPIC_HORIZON``/``_BEAM_WIDTH``."""
+    def clairvoyant_action(
+        self,
+        objective: str,
+        gamma: float | None = None,
+        horizon: int | None = None,
+        beam_width: int | None = None,
+    ) -> NDArray[np.float32] | int:
+        """The clairvoyant reference (an analysis tool that reads the truth, not a policy): ``planner_action``'s
+        beam search given ``clairvoyance``; ``horizon``/``beam_width`` None: ``NONMYOPIC_HORIZON``/``_BEAM_WIDTH``."""
+    def clairvoyance(self, horizon: int) -> dict[str, NDArray[Any]]:
+        """The truth of the next ``horizon`` steps: ``connected`` bool (ny, nx), true SNR >= T per truth cell, and
+        ``targets`` (horizon, 2), x(t+1..t+horizon) [m] (from a copy of the episode's generator)."""
     def render_state(self) -> dict[str, Any]: ...
     def target(self) -> NDArray[np.float64]: ...
     def trajectory(self) -> NDArray[np.float64]: ...

@@ -260,3 +260,53 @@ fn step_before_reset_is_an_error() {
     assert!(matches!(sim.step(Action::Continuous([0.0, 0.0])), Err(CoreError::InvalidState(_))));
     assert!(sim.planner_action("chnl", None).is_err());
 }
+
+#[test]
+fn the_clairvoyance_is_the_episodes_truth_and_leaves_the_episode_unchanged() {
+    // x(t+1..t+H) are the positions the next steps take; `connected` decides `received`; the
+    // episode of a sim that asks for clairvoyant actions (and acts otherwise) is the same bit for
+    // bit as one that never asks.
+    let s = small("target_tracking", &[("max_episode_steps", Value::Int(40))]);
+    let (mut a, mut b) = (Sim::new(s.clone()).unwrap(), Sim::new(s.clone()).unwrap());
+    a.reset(11).unwrap();
+    b.reset(11).unwrap();
+    let hz = HorizonConfig { horizon: 6, beam_width: 8 };
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(3);
+    let mut pending: Vec<Vec<Point>> = Vec::new();
+    let ws = s.truth_workspace().unwrap();
+    for t in 0..30 {
+        let (connected, targets) = a.clairvoyance(hz.horizon).unwrap();
+        assert_eq!(connected.len(), ws.n_cells());
+        let snr = a.ep.as_ref().unwrap().truth.snr_db().to_vec();
+        assert!(connected.iter().zip(&snr).all(|(c, y)| *c == (*y >= s.threshold_db)));
+        assert!(a.clairvoyant_action("tgt", None, &hz).is_ok());
+        pending.push(targets);
+        let act = random_action(&s, &mut rng);
+        let (sa, sb) = (a.step(act).unwrap(), b.step(act).unwrap());
+        assert_eq!(sa, sb);
+        let x = a.target().unwrap();
+        assert_eq!(x, b.target().unwrap());
+        for (k, path) in pending.iter().enumerate() {
+            if let Some(want) = path.get(t - k) {
+                assert_eq!(x, *want, "step {t}, predicted at {k}");
+            }
+        }
+        let q = a.trajectory().unwrap()[t + 1];
+        assert_eq!(sa.info.received, connected[ws.cell_of(q).unwrap()]);
+    }
+}
+
+#[test]
+fn the_clairvoyant_channel_planner_is_the_planner() {
+    // J_chnl's kriging variances do not depend on the values: the truth adds nothing.
+    let mut sim = Sim::new(small("channel_learning", &[("max_episode_steps", Value::Int(12))])).unwrap();
+    sim.reset(4).unwrap();
+    let hz = HorizonConfig { horizon: 4, beam_width: 8 };
+    for _ in 0..10 {
+        let a = sim.planner_action_horizon("chnl", None, &hz).unwrap();
+        assert_eq!(sim.clairvoyant_action("chnl", None, &hz).unwrap(), a);
+        sim.step(a).unwrap();
+    }
+    let e = sim.clairvoyant_action("tgt", None, &HorizonConfig { horizon: 0, beam_width: 8 }).unwrap_err();
+    assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "horizon"), "{e}");
+}
