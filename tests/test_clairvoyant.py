@@ -59,9 +59,7 @@ def test_its_one_step_decision_is_the_numpy_argmax_over_the_truth():
         inside = (nxt[:, 0] >= x0) & (nxt[:, 0] <= x1) & (nxt[:, 1] >= y0) & (nxt[:, 1] <= y1)
         action = env.unwrapped.clairvoyant_action("tgt", horizon=1)
         if inside.all():
-            value = [
-                float(truth["connected"][cell_of(s, p)]) * sensing.info_trace(p, truth["targets"][0]) for p in nxt
-            ]
+            value = [float(truth["connected"][cell_of(s, p)]) * sensing.info_trace(p, truth["targets"][0]) for p in nxt]
             best = int(np.argmax(value))
             np.testing.assert_allclose(action, cands[best] / d["u_max"], atol=1e-6)
             checked += 1
