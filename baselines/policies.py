@@ -18,8 +18,9 @@ and works on a single env (one observation, one action) and on the native vector
 |  | ``objective``, ``gamma``; ``value=PATH``: a learned leaf value (:mod:`baselines.leaf_value`) added to the |
 |  | final paths' objectives (``nonmyopic:value=train/agents/X,horizon=12,beam_width=16``) |
 | ``clairvoyant`` | the clairvoyant reference: ``nonmyopic``'s search (same options, no ``value``) given the truth, |
-|  | P(connected) = 1{true SNR >= T} and the target's true path (``Sim.clairvoyant_action``). An analysis |
-|  | tool, the floor of what a planner could reach: it reads the truth, so it is never a baseline for agents |
+|  | P(connected) = 1{true SNR >= T} (``channel=false``: the belief's) and the target's true path |
+|  | (``target=false``: the prediction), ``Sim.clairvoyant_action``. An analysis tool: it reads the truth, so |
+|  | it is never a baseline for agents |
 | ``sb3:[algo:]path.zip`` | an SB3 checkpoint (algo: ``agent.json``'s, else ``ppo``), ``vecnormalize.pkl`` if present |
 |  | (a residual agent over a planner when ``agent.json`` beside it says so: :mod:`baselines.residual`); |
 |  | ``sb3:RUN_DIR``, a ``train.ppo`` run folder: its ``model.zip``, else its last ``checkpoint/model.zip`` |
@@ -117,7 +118,7 @@ _OPTIONS: dict[str, tuple[str, ...]] = {
     "random": (),
     "lawnmower": (),
     "nonmyopic": ("objective", "gamma", "horizon", "beam_width", "value"),
-    "clairvoyant": ("objective", "gamma", "horizon", "beam_width"),
+    "clairvoyant": ("objective", "gamma", "horizon", "beam_width", "channel", "target"),
     "sb3": ("algo", "path"),
     "agent": ("variant",),
 }
@@ -234,6 +235,9 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
         objective = options.get("objective")
         if objective is not None and objective not in OBJECTIVES:
             raise ValueError(f"invalid objective {objective!r} of policy {name!r}; valid: {', '.join(OBJECTIVES)}")
+        for key in ("channel", "target"):
+            if key in options and not isinstance(options[key], bool):
+                raise ValueError(f"invalid {key} of policy {name!r}: true or false, got {options[key]!r}")
         if options.get("value") is not None:
             if options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]) < 2:
                 raise ValueError("invalid value of policy 'nonmyopic': a leaf value needs horizon >= 2")
@@ -491,8 +495,10 @@ class ClairvoyantPolicy(Policy):
     """The clairvoyant reference (``Sim.clairvoyant_action``): the ``nonmyopic`` beam search given the truth.
 
     An analysis tool, not a policy to compare agents with: it reads the true channel (P(connected) =
-    1{true SNR >= T} per truth cell, what decides delivery) and the target's true path x(t+1..t+H), so its
-    metric is the floor of what the search could reach with a perfect belief. With ``chnl`` (ChannelLearning-v0)
+    1{true SNR >= T} per truth cell, what decides delivery) and the target's true path x(t+1..t+H): what the
+    same search reaches with a perfect belief. Not a bound: the search stays a heuristic, and with a 0/1
+    P(connected) a robot far from any connected cell sees J_tgt = 0 on every path, a blind beam
+    (``planning::plan_horizon_clairvoyant``; benchmarks/frontier.md has the numbers). With ``chnl`` (ChannelLearning-v0)
     it is the planner itself: kriging variances do not depend on the values, so the truth adds nothing.
     Single envs only (a native vector env has no ``clairvoyant_action``).
 
@@ -501,9 +507,20 @@ class ClairvoyantPolicy(Policy):
         objective: one of ``OBJECTIVES``; ``None``: the env's task objective (as ``nonmyopic``).
         gamma: the weight of J_chnl for ``"tot"``; ``None`` uses the scenario's schedule.
         horizon, beam_width: the search's H and B.
+        channel, target: plan with the true P(connected), with the target's true path (each one alone separates
+            what the channel's truth and the target's are worth).
     """
 
-    def __init__(self, env: Any, objective: str | None, gamma: float | None, horizon: int, beam_width: int):
+    def __init__(
+        self,
+        env: Any,
+        objective: str | None,
+        gamma: float | None,
+        horizon: int,
+        beam_width: int,
+        channel: bool = True,
+        target: bool = True,
+    ):
         native, vector = _bind(env)
         if vector or not hasattr(native, "clairvoyant_action"):
             raise ValueError("invalid env of policy 'clairvoyant': a single commaware env (not a vector env)")
@@ -512,7 +529,7 @@ class ClairvoyantPolicy(Policy):
         if self.objective not in OBJECTIVES:
             raise ValueError(f"invalid objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
         self.gamma = gamma
-        self.options = {"horizon": horizon, "beam_width": beam_width}
+        self.options = {"horizon": horizon, "beam_width": beam_width, "channel": channel, "target": target}
 
     def predict(
         self,
@@ -772,6 +789,8 @@ def make_policy(spec: str | Mapping[str, Any] | PolicySpec, env: Any) -> Policy:
             options.get("gamma"),
             horizon=options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
             beam_width=options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
+            channel=options.get("channel", True),
+            target=options.get("target", True),
         )
     elif parsed.name == "random":
         policy = RandomPolicy(env)

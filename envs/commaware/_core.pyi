@@ -391,9 +391,12 @@ class Sim:
         gamma: float | None = None,
         horizon: int | None = None,
         beam_width: int | None = None,
+        channel: bool = True,
+        target: bool = True,
     ) -> NDArray[np.float32] | int:
         """The clairvoyant reference (an analysis tool that reads the truth, not a policy): ``planner_action``'s
-        beam search given ``clairvoyance``; ``horizon``/``beam_width`` None: ``NONMYOPIC_HORIZON``/``_BEAM_WIDTH``."""
+        beam search given ``clairvoyance`` (its P(connected) with ``channel``, its target path with ``target``);
+        ``horizon``/``beam_width`` None: ``NONMYOPIC_HORIZON``/``_BEAM_WIDTH``."""
     def clairvoyance(self, horizon: int) -> dict[str, NDArray[Any]]:
         """The truth of the next ``horizon`` steps: ``connected`` bool (ny, nx), true SNR >= T per truth cell, and
         ``targets`` (horizon, 2), x(t+1..t+horizon) [m] (from a copy of the episode's generator)."""

@@ -174,12 +174,14 @@ class _CommAwareEnv(gym.Env[dict[str, np.ndarray], Any]):
         gamma: float | None = None,
         horizon: int = _core.NONMYOPIC_HORIZON,
         beam_width: int = _core.NONMYOPIC_BEAM_WIDTH,
+        channel: bool = True,
+        target: bool = True,
     ) -> Any:
         """The clairvoyant reference's action (``Sim.clairvoyant_action``): the beam search of ``planner_action``
-        given the truth, P(connected) = 1{true SNR >= T} per truth cell and the target's true path x(t+1..t+H)
-        (``Sim.clairvoyance``). An analysis tool (the floor of what a planner could reach), not a policy: it
-        reads the truth. The episode is unchanged by calling it."""
-        return self._sim.clairvoyant_action(objective, gamma, horizon, beam_width)
+        given the truth (``Sim.clairvoyance``): with ``channel`` P(connected) = 1{true SNR >= T} per truth cell,
+        with ``target`` the target's true path x(t+1..t+H) (the belief's without). An analysis tool, not a
+        policy: it reads the truth. The episode is unchanged by calling it."""
+        return self._sim.clairvoyant_action(objective, gamma, horizon, beam_width, channel, target)
 
     def __reduce__(self) -> tuple[Any, ...]:
         # Pickles by its config (preset + overrides); the unpickled env is fresh (call reset).

@@ -535,21 +535,24 @@ impl PySim {
     }
 
     /// The clairvoyant reference's action: the beam search of `planner_action` (horizon, beam
-    /// width default `NONMYOPIC_HORIZON` / `NONMYOPIC_BEAM_WIDTH`) with P(connected) and the
-    /// target's path from the truth (`clairvoyance`). An analysis tool, not a policy: it reads
-    /// the truth. It leaves the episode unchanged.
-    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None))]
+    /// width default `NONMYOPIC_HORIZON` / `NONMYOPIC_BEAM_WIDTH`) with P(connected) (`channel`)
+    /// and the target's path (`target`) from the truth (`clairvoyance`). An analysis tool, not a
+    /// policy: it reads the truth. It leaves the episode unchanged.
+    #[pyo3(signature = (objective, gamma = None, horizon = None, beam_width = None, channel = true, target = true))]
+    #[allow(clippy::too_many_arguments)]
     fn clairvoyant_action<'py>(
         slf: &Bound<'py, Self>,
         objective: &str,
         gamma: Option<f64>,
         horizon: Option<i64>,
         beam_width: Option<i64>,
+        channel: bool,
+        target: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         let py = slf.py();
         let hz = nonmyopic_config(horizon, beam_width)?;
         let sim = &shared(slf)?.inner;
-        action_to_py(py, core(py.detach(|| sim.clairvoyant_action(objective, gamma, &hz)))?)
+        action_to_py(py, core(py.detach(|| sim.clairvoyant_action(objective, gamma, &hz, channel, target)))?)
     }
 
     /// The truth the clairvoyant reference plans with (the truth: for analysis, never for a

@@ -168,11 +168,11 @@ impl<'a> BeliefTable<'a> {
     ) -> Result<()> {
         let start = self.beliefs.len();
         let new = predictor.point_beliefs(&self.points[start..])?;
-        match truth {
+        match truth.and_then(|t| t.connected) {
             None => self.p_connected.extend(new.iter().map(|b| ev.connection_probability(b.mean_db, b.var_db2))),
-            Some(tr) => {
+            Some(truth) => {
                 for &c in &self.point_cells[start..] {
-                    let Some(&connected) = tr.connected.get(c) else {
+                    let Some(&connected) = truth.get(c) else {
                         return Err(CoreError::InvalidState(
                             "the clairvoyant planner met a position outside the truth cells".into(),
                         ));
@@ -340,28 +340,34 @@ pub fn plan_horizon_trace_p(
     Ok((plan, path))
 }
 
-/// The truth that the clairvoyant reference ([`plan_horizon_clairvoyant`]) plans with.
+/// The truth that the clairvoyant reference ([`plan_horizon_clairvoyant`]) plans with; a part
+/// left `None` is the belief's (the reference with the channel's truth only, or the target's).
 #[derive(Debug, Clone, Copy)]
 pub struct Clairvoyance<'a> {
     /// Per cell of [`PlanContext::cells`] (row-major, `n_cells` entries): whether the true SNR
     /// there is >= T. In the environments a packet sent from a position is received iff the true
     /// SNR of its truth cell is >= T (Eq. 14, deterministic given the truth), so this is the
-    /// true P(connected), 0 or 1.
-    pub connected: &'a [bool],
-    /// The target's true positions x(t+1), ..., x(t+H) [m], replacing x^(t+h|t) = A^(h-1) x^(t+1|t).
-    pub targets: &'a [Point],
+    /// true P(connected), 0 or 1. `None`: the belief's Q((T - mean) / sd).
+    pub connected: Option<&'a [bool]>,
+    /// The target's true positions x(t+1), ..., x(t+H) [m], replacing x^(t+h|t) = A^(h-1)
+    /// x^(t+1|t). `None`: the prediction.
+    pub targets: Option<&'a [Point]>,
 }
 
 /// The clairvoyant reference: the beam search of [`plan_horizon`] (the same code, moves, beam
 /// and tie-breaking) with P(connected) at each cell from the truth ([`Clairvoyance::connected`])
 /// instead of the belief's Q((T - mean) / sd), and the target's true path
-/// ([`Clairvoyance::targets`]) instead of its prediction. An analysis tool (a floor of what a
-/// planner could reach), not a policy: it reads the truth.
+/// ([`Clairvoyance::targets`]) instead of its prediction. An analysis tool, not a policy: it
+/// reads the truth.
 ///
 /// - J_chnl along a path is unchanged: kriging variances do not depend on the values measured,
 ///   so the truth adds nothing to it (with `Chnl` this is [`plan_horizon`] bit for bit; with
 ///   `Tot` only its J_tgt term changes).
-/// - Needs `ctx.cells` (the truth's grid) and `truth.targets.len() == horizon`.
+/// - Not a bound: the search stays a heuristic, and with the truth's 0/1 P(connected) every
+///   path through disconnected cells has J_tgt = 0, so far from a connected cell the children
+///   tie at 0 and the beam keeps the first ones in expansion order (a blind beam); the belief's
+///   P is never exactly 0 in an unmeasured cell, which guides it.
+/// - Needs `ctx.cells` (the truth's grid) with `connected`, `targets.len() == horizon`.
 /// - With the truth equal to the belief (every P(connected) 0 or 1 and the prediction the
 ///   true path) it is [`plan_horizon`] bit for bit for `horizon >= 2`; `horizon = 1` is the
 ///   search's candidate scan (without [`plan`]'s refinement).
@@ -374,23 +380,27 @@ pub fn plan_horizon_clairvoyant(
 ) -> Result<Plan> {
     let cfg = cfg.validated()?;
     let hz = hz.validated()?;
-    let Some(cells) = ctx.cells else {
-        return Err(CoreError::invalid("cells", "the clairvoyant planner needs the truth's cells"));
-    };
-    if truth.connected.len() != cells.n_cells() {
-        return Err(CoreError::invalid(
-            "connected",
-            format!("must have one entry per truth cell ({}), got {}", cells.n_cells(), truth.connected.len()),
-        ));
+    if let Some(connected) = truth.connected {
+        let Some(cells) = ctx.cells else {
+            return Err(CoreError::invalid("cells", "the clairvoyant planner needs the truth's cells"));
+        };
+        if connected.len() != cells.n_cells() {
+            return Err(CoreError::invalid(
+                "connected",
+                format!("must have one entry per truth cell ({}), got {}", cells.n_cells(), connected.len()),
+            ));
+        }
     }
-    if truth.targets.len() != hz.horizon {
-        return Err(CoreError::invalid(
-            "targets",
-            format!("must have horizon = {} positions, got {}", hz.horizon, truth.targets.len()),
-        ));
-    }
-    for x in truth.targets {
-        check_all_finite("targets", x)?;
+    if let Some(targets) = truth.targets {
+        if targets.len() != hz.horizon {
+            return Err(CoreError::invalid(
+                "targets",
+                format!("must have horizon = {} positions, got {}", hz.horizon, targets.len()),
+            ));
+        }
+        for x in targets {
+            check_all_finite("targets", x)?;
+        }
     }
     Ok(search(ctx, objective, &cfg, &hz, None, None, Some(truth))?.0)
 }
@@ -429,8 +439,8 @@ fn search(
         let x = targets[h - 1];
         targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
     }
-    if let Some(tr) = truth {
-        targets.copy_from_slice(tr.targets);
+    if let Some(xs) = truth.and_then(|t| t.targets) {
+        targets.copy_from_slice(xs);
     }
     let first_controls = candidate_controls(&cfg);
     let mut later_controls = vec![[0.0, 0.0]];
@@ -907,7 +917,7 @@ mod tests {
                         let x = *targets.last().unwrap();
                         targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
                     }
-                    let truth = Clairvoyance { connected: &connected, targets: &targets };
+                    let truth = Clairvoyance { connected: Some(&connected), targets: Some(&targets) };
                     let plain = plan_horizon(&c, obj, &COARSE, &hz).unwrap();
                     let clair = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &truth).unwrap();
                     assert_eq!(
@@ -918,7 +928,7 @@ mod tests {
                     // Another truth moves the tracking objectives (not J_chnl: its variances
                     // do not depend on the values).
                     let flipped: Vec<bool> = connected.iter().map(|c| !c).collect();
-                    let other = Clairvoyance { connected: &flipped, targets: &targets };
+                    let other = Clairvoyance { connected: Some(&flipped), targets: Some(&targets) };
                     let moved = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &other).unwrap();
                     if obj == Objective::Chnl || obj == Objective::Unaware {
                         assert_eq!(moved.value.to_bits(), plain.value.to_bits());
@@ -931,11 +941,35 @@ mod tests {
         }
         assert_eq!(compared, 64);
         assert!(differs >= 30, "{differs}");
+        // No truth at all, or the true path equal to the prediction alone, is the search itself
+        // for a belief whose P(connected) is not 0/1.
+        let soft = predictor(false, 40);
+        for robot in [[24.0, 22.0], [9.5, 12.0]] {
+            let mut c = ctx(&ws, &soft, &s, robot, Some(x1));
+            c.cells = Some(&cells);
+            c.target_a = Some(a);
+            for obj in [Objective::Tgt, Objective::Tot { gamma: 0.4 }] {
+                let hz = HorizonConfig { horizon: 6, beam_width: 16 };
+                let mut targets = vec![x1];
+                for _ in 1..6 {
+                    let x = *targets.last().unwrap();
+                    targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
+                }
+                let plain = plan_horizon(&c, obj, &COARSE, &hz).unwrap();
+                for truth in [
+                    Clairvoyance { connected: None, targets: None },
+                    Clairvoyance { connected: None, targets: Some(&targets) },
+                ] {
+                    let got = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &truth).unwrap();
+                    assert_eq!((got.u, got.value.to_bits()), (plain.u, plain.value.to_bits()));
+                }
+            }
+        }
         // Bad input names its parameter.
         let c = ctx(&ws, &p, &s, [24.0, 22.0], Some(x1));
         let hz = HorizonConfig { horizon: 2, beam_width: 4 };
         let two = [x1, x1];
-        let truth = Clairvoyance { connected: &connected, targets: &two };
+        let truth = Clairvoyance { connected: Some(&connected), targets: Some(&two) };
         let e = plan_horizon_clairvoyant(&c, Objective::Tgt, &COARSE, &hz, &truth).unwrap_err();
         assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "cells"), "{e}");
         let mut c = c;
@@ -945,7 +979,7 @@ mod tests {
             (&connected[..], &two[..1], "targets"),
             (&connected[..], &[x1, [f64::NAN, 0.0]][..], "targets"),
         ] {
-            let truth = Clairvoyance { connected: conn, targets };
+            let truth = Clairvoyance { connected: Some(conn), targets: Some(targets) };
             let e = plan_horizon_clairvoyant(&c, Objective::Tgt, &COARSE, &hz, &truth).unwrap_err();
             assert!(matches!(&e, CoreError::InvalidParameter { name: n, .. } if n == name), "{e}");
         }

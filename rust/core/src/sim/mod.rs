@@ -786,14 +786,25 @@ impl Sim {
     }
 
     /// The clairvoyant reference's action ([`planning::plan_horizon_clairvoyant`]): the beam
-    /// search of [`Sim::planner_action_horizon`] given the truth ([`Sim::clairvoyance`]). An
-    /// analysis tool (the floor of what a planner could reach), not a policy: it reads the
-    /// truth. It draws nothing from the episode's generators, so the episode is unchanged.
-    pub fn clairvoyant_action(&self, objective: &str, gamma: Option<f64>, hz: &HorizonConfig) -> Result<Action> {
+    /// search of [`Sim::planner_action_horizon`] given the truth ([`Sim::clairvoyance`]): the
+    /// true P(connected) with `channel`, the target's true path with `target` (the belief's
+    /// without). An analysis tool, not a policy: it reads the truth. It draws nothing from the
+    /// episode's generators, so the episode is unchanged.
+    pub fn clairvoyant_action(
+        &self,
+        objective: &str,
+        gamma: Option<f64>,
+        hz: &HorizonConfig,
+        channel: bool,
+        target: bool,
+    ) -> Result<Action> {
         let hz = hz.validated()?;
         let (connected, targets) = self.clairvoyance(hz.horizon)?;
         let (ctx, objective) = self.plan_context(objective, gamma)?;
-        let truth = planning::Clairvoyance { connected: &connected, targets: &targets };
+        let truth = planning::Clairvoyance {
+            connected: channel.then_some(&connected[..]),
+            targets: target.then_some(&targets[..]),
+        };
         let u = planning::plan_horizon_clairvoyant(&ctx, objective, &self.planner, &hz, &truth)?.u;
         Ok(action_for_control(&self.scenario, u))
     }

@@ -279,7 +279,7 @@ fn the_clairvoyance_is_the_episodes_truth_and_leaves_the_episode_unchanged() {
         assert_eq!(connected.len(), ws.n_cells());
         let snr = a.ep.as_ref().unwrap().truth.snr_db().to_vec();
         assert!(connected.iter().zip(&snr).all(|(c, y)| *c == (*y >= s.threshold_db)));
-        assert!(a.clairvoyant_action("tgt", None, &hz).is_ok());
+        assert!(a.clairvoyant_action("tgt", None, &hz, true, true).is_ok());
         pending.push(targets);
         let act = random_action(&s, &mut rng);
         let (sa, sb) = (a.step(act).unwrap(), b.step(act).unwrap());
@@ -304,9 +304,11 @@ fn the_clairvoyant_channel_planner_is_the_planner() {
     let hz = HorizonConfig { horizon: 4, beam_width: 8 };
     for _ in 0..10 {
         let a = sim.planner_action_horizon("chnl", None, &hz).unwrap();
-        assert_eq!(sim.clairvoyant_action("chnl", None, &hz).unwrap(), a);
+        for (channel, target) in [(true, true), (true, false), (false, true)] {
+            assert_eq!(sim.clairvoyant_action("chnl", None, &hz, channel, target).unwrap(), a);
+        }
         sim.step(a).unwrap();
     }
-    let e = sim.clairvoyant_action("tgt", None, &HorizonConfig { horizon: 0, beam_width: 8 }).unwrap_err();
+    let e = sim.clairvoyant_action("tgt", None, &HorizonConfig { horizon: 0, beam_width: 8 }, true, true).unwrap_err();
     assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "horizon"), "{e}");
 }
