@@ -1,7 +1,7 @@
 """The planners' frontier (issue 18): the beam search's metric against its decision time over a grid of H and B.
 
 ``python -m benchmarks.frontier [--presets ...] [--horizons 6,12,24] [--beams 4,16,64,256,1024] [--budget-s S]
-[--resume]``
+[--resume] [--clairvoyant 12x16 [--clairvoyant-seeds N] [--clairvoyant-only]]``
 
 Each point (env, preset, H, B) is the ``nonmyopic:horizon=H,beam_width=B`` policy of :mod:`baselines.policies`
 (the env's objective: ``tgt``, ``tot``, ``chnl``) on the first N seeds of the ``dev`` split
@@ -24,7 +24,13 @@ the same states (one episode, interleaved), the decision time to compare points 
 alone. The seeds per point depend on the pilots'
 timings, so a rerun reproduces each point's numbers for its N (the table's), not the N itself.
 
-Not here: a clairvoyant floor (the planner given the true channel and the target's true path).
+The clairvoyant reference (``--clairvoyant 12x16,12x64``, also alone with ``--clairvoyant-only``): the same search
+given the truth (``clairvoyant:horizon=H,beam_width=B`` of :mod:`baselines.policies`: P(connected) = 1{true SNR >=
+T} per truth cell and the target's true path), on the first ``--clairvoyant-seeds`` seeds of the reference's, a
+row of each table (paired with the reference) and a dashed line of each figure. An analysis tool that reads the
+truth, not a policy; not a bound either (``planning::plan_horizon_clairvoyant``: with a 0/1 P(connected) a robot
+far from every connected cell sees J_tgt = 0 on every path, and the beam is blind). With ``chnl``
+(ChannelLearning-v0) it is the planner bit for bit (kriging variances do not depend on the values).
 """
 
 from __future__ import annotations
@@ -74,16 +80,21 @@ class TimedPolicy:
         return out
 
 
-def point_path(out: Path, case: str, h: int, b: int) -> Path:
-    return out / "points" / f"{case}_H{h}_B{b}.json"
+def point_path(out: Path, case: str, h: int, b: int, kind: str = "nonmyopic") -> Path:
+    """A point's checkpoint; ``kind`` ``clairvoyant``: the clairvoyant reference at that H and B."""
+    suffix = "" if kind == "nonmyopic" else f"_{kind}"
+    return out / "points" / f"{case}_H{h}_B{b}{suffix}.json"
 
 
 def load_point(path: Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.exists() else {"episodes": []}
 
 
-def run_episodes(case: str, h: int, b: int, seeds: Sequence[int], path: Path, deadline: float | None) -> None:
-    """Runs the point's episodes on ``seeds`` not in its checkpoint, appending each to it."""
+def run_episodes(
+    case: str, h: int, b: int, seeds: Sequence[int], path: Path, deadline: float | None, kind: str = "nonmyopic"
+) -> None:
+    """Runs the point's episodes on ``seeds`` not in its checkpoint, appending each to it (``kind``: the policy
+    name, ``nonmyopic`` or ``clairvoyant``)."""
     from baselines.policies import make_policy
     from baselines.runner import make_env, run_episode
 
@@ -95,7 +106,7 @@ def run_episodes(case: str, h: int, b: int, seeds: Sequence[int], path: Path, de
         return
     env = make_env(env_id, preset)
     try:
-        policy = TimedPolicy(make_policy(f"nonmyopic:horizon={h},beam_width={b}", env))
+        policy = TimedPolicy(make_policy(f"{kind}:horizon={h},beam_width={b}", env))
         for seed in todo:
             if deadline is not None and time.time() > deadline:
                 break
@@ -110,7 +121,7 @@ def run_episodes(case: str, h: int, b: int, seeds: Sequence[int], path: Path, de
                     "decision_ms": [round(1e3 * t, 3) for t in policy.times],
                 }
             )
-            point.update(case=case, env_id=env_id, preset=preset, horizon=h, beam_width=b, metric=field)
+            point.update(case=case, env_id=env_id, preset=preset, horizon=h, beam_width=b, metric=field, policy=kind)
             write_text(path, json.dumps(point, separators=(",", ":")) + "\n")  # compact: ~1 kB per episode
     finally:
         env.close()
@@ -145,39 +156,49 @@ def time_states(out: Path, case: str, grid: Sequence[tuple[int, int]], every: in
     write_json(out / f"timing_{case}.json", times)
 
 
-def summarize(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]]) -> list[dict[str, Any]]:
+def summarize(
+    out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]], clairvoyant: Sequence[tuple[int, int]] = ()
+) -> list[dict[str, Any]]:
     rows = []
     for case in cases:
         lower = CASES[case][4]
         ref = {e["seed"]: e["metric"] for e in load_point(point_path(out, case, *REFERENCE))["episodes"]}
-        for h, b in grid:
-            eps = load_point(point_path(out, case, h, b))["episodes"]
-            if not eps:
-                continue
-            metric = {e["seed"]: e["metric"] for e in eps}
-            est = mean_ci([metric[s] for s in sorted(metric)])
-            common = sorted(set(metric) & set(ref))
-            diff = None
-            if (h, b) != REFERENCE and len(common) >= 2:
-                d, _ = paired_difference([metric[s] for s in common], [ref[s] for s in common], lower_is_better=lower)
-                base = float(np.mean([ref[s] for s in common]))
-                diff = (d, base, len(common))
-            decisions = np.concatenate([np.asarray(e["decision_ms"]) for e in eps])
-            timing = out / f"timing_{case}.json"
-            same = json.loads(timing.read_text()).get(f"H{h}_B{b}") if timing.exists() else None
-            rows.append(
-                {
-                    "case": case,
-                    "H": h,
-                    "B": b,
-                    "n": len(eps),
-                    "estimate": est,
-                    "decision_ms": float(np.median(decisions)),
-                    "decision_p90_ms": float(np.percentile(decisions, 90)),
-                    "same_states_ms": float(np.median(same)) if same else float("nan"),
-                    "diff": diff,
-                }
-            )
+        for kind, points in (("nonmyopic", grid), ("clairvoyant", clairvoyant)):
+            for h, b in points:
+                eps = load_point(point_path(out, case, h, b, kind))["episodes"]
+                if not eps:
+                    continue
+                metric = {e["seed"]: e["metric"] for e in eps}
+                est = mean_ci([metric[s] for s in sorted(metric)])
+                common = sorted(set(metric) & set(ref))
+                diff = None
+                if ((h, b) != REFERENCE or kind != "nonmyopic") and len(common) >= 2:
+                    d, _ = paired_difference(
+                        [metric[s] for s in common], [ref[s] for s in common], lower_is_better=lower
+                    )
+                    base = float(np.mean([ref[s] for s in common]))
+                    diff = (d, base, len(common))
+                decisions = np.concatenate([np.asarray(e["decision_ms"]) for e in eps])
+                timing = out / f"timing_{case}.json"
+                same = (
+                    json.loads(timing.read_text()).get(f"H{h}_B{b}")
+                    if timing.exists() and kind == "nonmyopic"
+                    else None
+                )
+                rows.append(
+                    {
+                        "case": case,
+                        "kind": kind,
+                        "H": h,
+                        "B": b,
+                        "n": len(eps),
+                        "estimate": est,
+                        "decision_ms": float(np.median(decisions)),
+                        "decision_p90_ms": float(np.percentile(decisions, 90)),
+                        "same_states_ms": float(np.median(same)) if same else float("nan"),
+                        "diff": diff,
+                    }
+                )
     return rows
 
 
@@ -194,6 +215,17 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
         "so they compare badly; the column 'at the same states' (and the figures' x axis) is the median over the "
         "states of one episode driven by the reference, one decision of every point in turn per state, in one "
         "pass (`time_states`): compare decision times there.\n",
+        *(
+            [
+                "The rows 'clairvoyant' (and the figures' dashed lines) are the same search given the truth "
+                "(`clairvoyant:horizon=H,beam_width=B`: P(connected) = 1{true SNR >= T} per truth cell, the "
+                "target's true path), paired with the reference: an analysis tool that reads the truth, not a "
+                "policy, and not a bound (with a 0/1 P(connected) a robot far from every connected cell sees "
+                "J_tgt = 0 on every path: a blind beam, `planning::plan_horizon_clairvoyant`).\n"
+            ]
+            if any(r.get("kind") == "clairvoyant" for r in rows)
+            else []
+        ),
         f"Reproduce: `{command}`\n",
     ]
     for case in dict.fromkeys(r["case"] for r in rows):
@@ -205,16 +237,20 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
             "states, median [ms] | in its episodes: median [ms] | p90 [ms] |",
             "|---:|---:|---:|---|---|---:|---:|---:|",
         ]
-        for r in sorted((r for r in rows if r["case"] == case), key=lambda r: (r["H"], r["B"])):
+        mine = [r for r in rows if r["case"] == case]
+        for r in sorted(mine, key=lambda r: (r.get("kind", "nonmyopic") != "nonmyopic", r["H"], r["B"])):
             e = r["estimate"]
+            clair = r.get("kind", "nonmyopic") == "clairvoyant"
             if r["diff"] is None:
-                vs = "reference" if (r["H"], r["B"]) == REFERENCE else ""
+                vs = "reference" if (r["H"], r["B"]) == REFERENCE and not clair else ""
             else:
                 d, base, n = r["diff"]
                 vs = f"{d.mean:+.4g} [{d.low:+.4g}, {d.high:+.4g}] ({100 * d.mean / base:+.0f} %, {n} seeds)"
+            same = "-" if np.isnan(r["same_states_ms"]) else f"{r['same_states_ms']:.2f}"
+            h = f"clairvoyant, H {r['H']}" if clair else str(r["H"])
             lines.append(
-                f"| {r['H']} | {r['B']} | {r['n']} | {e.mean:.4g} [{e.low:.4g}, {e.high:.4g}] | {vs} | "
-                f"{r['same_states_ms']:.2f} | {r['decision_ms']:.2f} | {r['decision_p90_ms']:.2f} |"
+                f"| {h} | {r['B']} | {r['n']} | {e.mean:.4g} [{e.low:.4g}, {e.high:.4g}] | {vs} | "
+                f"{same} | {r['decision_ms']:.2f} | {r['decision_p90_ms']:.2f} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -226,7 +262,16 @@ def plot(rows: Sequence[dict[str, Any]], out_dir: Path) -> None:
         env_id, preset, _, label, _ = CASES[case]
         fig = figure(5.0, 3.4)
         ax = fig.add_subplot()
-        mine = [r for r in rows if r["case"] == case]
+        mine = [r for r in rows if r["case"] == case and r.get("kind", "nonmyopic") == "nonmyopic"]
+        for r in rows:
+            if r["case"] == case and r.get("kind") == "clairvoyant":
+                ax.axhline(
+                    r["estimate"].mean,
+                    color="0.4",
+                    linestyle="--",
+                    linewidth=1.0,
+                    label=f"clairvoyant H {r['H']} B {r['B']} (reads the truth)",
+                )
         for i, h in enumerate(sorted({r["H"] for r in mine})):
             pts = sorted((r for r in mine if r["H"] == h), key=lambda r: r["B"])
             x = [r["same_states_ms"] if np.isfinite(r["same_states_ms"]) else r["decision_ms"] for r in pts]
@@ -252,8 +297,14 @@ def plot(rows: Sequence[dict[str, Any]], out_dir: Path) -> None:
         write_figure(out_dir / f"frontier_{case}.png", fig)
 
 
-def report(out: Path, cases: Sequence[str], grid: Sequence[tuple[int, int]], command: str) -> None:
-    rows = summarize(out, cases, grid)
+def report(
+    out: Path,
+    cases: Sequence[str],
+    grid: Sequence[tuple[int, int]],
+    command: str,
+    clairvoyant: Sequence[tuple[int, int]] = (),
+) -> None:
+    rows = summarize(out, cases, grid, clairvoyant)
     if rows:
         write_text(out.with_suffix(".md"), table(rows, command))
         plot(rows, out.parent / "figures")
@@ -277,6 +328,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--resume", action="store_true", help="keep the checkpoints of an earlier run")
     parser.add_argument("--report-only", action="store_true", help="rewrite the table and figures, run nothing")
     parser.add_argument("--timing-only", action="store_true", help="only the pass at the same states, then report")
+    parser.add_argument(
+        "--clairvoyant", default="", help="HxB points of the clairvoyant reference (reads the truth), e.g. 12x16"
+    )
+    parser.add_argument("--clairvoyant-seeds", type=int, default=50, help="its seeds: the reference's first N")
+    parser.add_argument("--clairvoyant-only", action="store_true", help="run only the clairvoyant points, then report")
     args = parser.parse_args(argv)
     cases = [c.strip() for c in args.presets.split(",") if c.strip()]
     for c in cases:
@@ -302,10 +358,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     if Path(args.out) != ROOT / "frontier":
         command += f" --out {args.out}"
+    clair = [(int(hb.split("x")[0]), int(hb.split("x")[1])) for hb in args.clairvoyant.split(",") if hb]
+    clair_command = f"{command} --clairvoyant {args.clairvoyant} --clairvoyant-seeds {args.clairvoyant_seeds}"
+    if clair:
+        command += f"; then `{clair_command} --clairvoyant-only`"
     if args.report_only or args.timing_only:
         for case in cases if args.timing_only else ():
             time_states(out, case, grid)
-        report(out, cases, grid, command)
+        report(out, cases, grid, command, clair)
+        return 0
+    if args.clairvoyant_only:
+        run_clairvoyant(out, cases, clair, args.clairvoyant_seeds)
+        report(out, cases, grid, command, clair)
         return 0
     if not args.resume and (out / "points").exists():
         parser.error(f"{out / 'points'} exists: pass --resume to continue it (or remove it)")
@@ -349,8 +413,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         report(out, cases, grid, command)
     for case in cases:
         time_states(out, case, grid)
-    report(out, cases, grid, command)
+    run_clairvoyant(out, cases, clair, args.clairvoyant_seeds, deadline)
+    report(out, cases, grid, command, clair)
     return 0
+
+
+def run_clairvoyant(
+    out: Path, cases: Sequence[str], points: Sequence[tuple[int, int]], n: int, deadline: float | None = None
+) -> None:
+    """The clairvoyant points on the first ``n`` seeds of each case's reference (the first dev seeds without one)."""
+    for case in cases:
+        ref = sorted(e["seed"] for e in load_point(point_path(out, case, *REFERENCE))["episodes"])
+        seeds = ref[:n] if ref else list(DEV.seeds(n))
+        for h, b in points:
+            print(f"{case} clairvoyant H{h} B{b}: {len(seeds)} seeds", flush=True)
+            run_episodes(case, h, b, seeds, point_path(out, case, h, b, "clairvoyant"), deadline, "clairvoyant")
 
 
 if __name__ == "__main__":

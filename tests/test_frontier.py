@@ -43,3 +43,26 @@ def test_the_study_runs_resumes_and_pairs_with_the_reference(tmp_path):
     before = frontier.point_path(out, "tracking_wall", 2, 2).read_text()
     assert frontier.main([*ARGS, "--out", str(out), "--resume"]) == 0
     assert frontier.point_path(out, "tracking_wall", 2, 2).read_text() == before
+
+
+def test_the_clairvoyant_rows_are_the_policys_episodes_paired_with_the_reference(tmp_path):
+    out = tmp_path / "frontier"
+    assert frontier.main([*ARGS, "--out", str(out), "--clairvoyant", "3x2", "--clairvoyant-seeds", "2"]) == 0
+    point = json.loads(frontier.point_path(out, "tracking_wall", 3, 2, "clairvoyant").read_text())
+    ref = json.loads(frontier.point_path(out, "tracking_wall", 12, 16).read_text())
+    assert [e["seed"] for e in point["episodes"]] == list(DEV.seeds(2)) and point["policy"] == "clairvoyant"
+    env = make_env("commaware/TargetTracking-v0", "tracking_wall")
+    rec = run_episode(env, make_policy("clairvoyant:horizon=3,beam_width=2", env), DEV.start)
+    assert point["episodes"][0]["metric"] == rec.mean_trace_p
+    table = out.with_suffix(".md").read_text()
+    row = next(line for line in table.splitlines() if line.startswith("| clairvoyant, H 3 | 2 | 2 |"))
+    diff = np.mean([a["metric"] - b["metric"] for a, b in zip(point["episodes"], ref["episodes"], strict=True)])
+    assert f"{diff:+.4g}" in row and "--clairvoyant 3x2 --clairvoyant-seeds 2 --clairvoyant-only" in table
+    # --clairvoyant-only on the same checkpoints runs nothing new and rewrites the same table.
+    assert (
+        frontier.main(
+            [*ARGS, "--out", str(out), "--clairvoyant", "3x2", "--clairvoyant-seeds", "2", "--clairvoyant-only"]
+        )
+        == 0
+    )
+    assert out.with_suffix(".md").read_text() == table
