@@ -97,6 +97,7 @@ nav:
       - Beam search before and after: benchmarks/beam_search.md
       - Learned leaf value: benchmarks/learned_value.md
       - Planners' frontier, CommAware and ChannelLearning: benchmarks/frontier_secondary.md
+      - Clairvoyant reference: benchmarks/clairvoyant.md
       - Long run: benchmarks/long_run.md
       - Beta study: benchmarks/beta_study.md
       - Beta study, exact sampler: benchmarks/beta_study_exact.md

@@ -221,7 +221,8 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
                 "(`clairvoyant:horizon=H,beam_width=B`: P(connected) = 1{true SNR >= T} per truth cell, the "
                 "target's true path), paired with the reference: an analysis tool that reads the truth, not a "
                 "policy, and not a bound (with a 0/1 P(connected) a robot far from every connected cell sees "
-                "J_tgt = 0 on every path: a blind beam, `planning::plan_horizon_clairvoyant`).\n"
+                "J_tgt = 0 on every path: a blind beam, `planning::plan_horizon_clairvoyant`; "
+                "benchmarks/clairvoyant.md splits it into the channel's truth and the target's).\n"
             ]
             if any(r.get("kind") == "clairvoyant" for r in rows)
             else []
@@ -361,7 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     clair = [(int(hb.split("x")[0]), int(hb.split("x")[1])) for hb in args.clairvoyant.split(",") if hb]
     clair_command = f"{command} --clairvoyant {args.clairvoyant} --clairvoyant-seeds {args.clairvoyant_seeds}"
     if clair:
-        command += f"; then `{clair_command} --clairvoyant-only`"
+        command += f"`; then `{clair_command} --clairvoyant-only"
     if args.report_only or args.timing_only:
         for case in cases if args.timing_only else ():
             time_states(out, case, grid)
