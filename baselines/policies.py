@@ -506,9 +506,11 @@ class ClairvoyantPolicy(Policy):
         env: a single (wrapped) commaware env.
         objective: one of ``OBJECTIVES``; ``None``: the env's task objective (as ``nonmyopic``).
         gamma: the weight of J_chnl for ``"tot"``; ``None`` uses the scenario's schedule.
-        horizon, beam_width: the search's H and B.
-        channel, target: plan with the true P(connected), with the target's true path (each one alone separates
-            what the channel's truth and the target's are worth).
+        horizon: the search's H.
+        beam_width: the search's B.
+        channel: plan with the true P(connected) (else the belief's).
+        target: plan with the target's true path (else the prediction); each truth alone separates what the
+            channel's truth and the target's are worth.
     """
 
     def __init__(
