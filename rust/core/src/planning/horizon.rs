@@ -9,6 +9,7 @@
 //! | Prob{connected at p_h} = Q((T - mean) / sd) of the current belief (J_tgt along the path) | `objectives::Evaluator` | - |
 //! | value of a path: sum over h = 1..H of the normalised step values | [`Plan::value`] | - |
 //! | a team robot's path: sum over h of -tr(J_h^-1), J_h the expected information (Eq. 16-18 over the robots) | [`plan_horizon_trace_p`], [`TeamTrace`] | m^2 |
+//! | the clairvoyant reference: 1{Y_dB(c) >= T} and x(t+h) of the truth (an analysis tool, not a policy) | [`plan_horizon_clairvoyant`], [`Clairvoyance`] | -, m |
 //!
 //! See [`plan_horizon`] for why both terms are exact along a path, the move set and the beam's
 //! tie-breaking; `H = 1` is the greedy planner ([`plan`]).
@@ -115,6 +116,8 @@ struct BeliefTable<'a> {
     /// Table index of a belief point outside `cells` (or without cells), by its bits.
     by_bits: HashMap<[u64; 2], usize>,
     points: Vec<Point>,
+    /// The cell of `cells` of each table point (`usize::MAX`: a point outside `cells`).
+    point_cells: Vec<usize>,
     beliefs: Vec<PointBelief>,
     p_connected: Vec<f64>,
     /// C_k(a, b) of pairs of table indices (J_chnl only).
@@ -128,6 +131,7 @@ impl<'a> BeliefTable<'a> {
             by_cell: vec![usize::MAX; ctx.cells.map_or(0, Workspace::n_cells)],
             by_bits: HashMap::new(),
             points: Vec::new(),
+            point_cells: Vec::new(),
             beliefs: Vec::new(),
             p_connected: Vec::new(),
             cov: HashMap::new(),
@@ -143,19 +147,40 @@ impl<'a> BeliefTable<'a> {
             if self.by_cell[c] == usize::MAX {
                 self.by_cell[c] = n;
                 self.points.push(ws.cell_center(c));
+                self.point_cells.push(c);
             }
             return self.by_cell[c];
         }
         *self.by_bits.entry([q[0].to_bits(), q[1].to_bits()]).or_insert_with(|| {
             self.points.push(q);
+            self.point_cells.push(usize::MAX);
             n
         })
     }
 
-    /// Beliefs and P(connected) of the points added since the last call.
-    fn fetch(&mut self, ev: &Evaluator<'_>, predictor: &ChannelPredictor) -> Result<()> {
-        let new = predictor.point_beliefs(&self.points[self.beliefs.len()..])?;
-        self.p_connected.extend(new.iter().map(|b| ev.connection_probability(b.mean_db, b.var_db2)));
+    /// Beliefs and P(connected) of the points added since the last call: the belief's, or with
+    /// `truth` the truth's 1{Y_dB(c) >= T} of the point's cell ([`Clairvoyance`]).
+    fn fetch(
+        &mut self,
+        ev: &Evaluator<'_>,
+        predictor: &ChannelPredictor,
+        truth: Option<&Clairvoyance<'_>>,
+    ) -> Result<()> {
+        let start = self.beliefs.len();
+        let new = predictor.point_beliefs(&self.points[start..])?;
+        match truth.and_then(|t| t.connected) {
+            None => self.p_connected.extend(new.iter().map(|b| ev.connection_probability(b.mean_db, b.var_db2))),
+            Some(truth) => {
+                for &c in &self.point_cells[start..] {
+                    let Some(&connected) = truth.get(c) else {
+                        return Err(CoreError::InvalidState(
+                            "the clairvoyant planner met a position outside the truth cells".into(),
+                        ));
+                    };
+                    self.p_connected.push(if connected { 1.0 } else { 0.0 });
+                }
+            }
+        }
         self.beliefs.extend(new);
         Ok(())
     }
@@ -213,7 +238,7 @@ pub fn plan_horizon(
     if hz.horizon == 1 {
         return plan(ctx, objective, &cfg);
     }
-    Ok(search(ctx, objective, &cfg, &hz, None, None)?.0)
+    Ok(search(ctx, objective, &cfg, &hz, None, None, None)?.0)
 }
 
 /// [`plan_horizon`] that also returns its final paths ([`Leaf`], in beam order) with their
@@ -246,7 +271,7 @@ pub fn plan_horizon_leaves(
     {
         check_all_finite(name, &[m[0][0], m[0][1], m[1][0], m[1][1]])?;
     }
-    let (plan, leaves, _) = search(ctx, objective, &cfg, &hz, Some(leaf), None)?;
+    let (plan, leaves, _) = search(ctx, objective, &cfg, &hz, Some(leaf), None, None)?;
     let (leaves, chosen) = leaves.expect("a leaf context gives leaves");
     Ok((plan, leaves, chosen))
 }
@@ -311,8 +336,73 @@ pub fn plan_horizon_trace_p(
             }
         }
     }
-    let (plan, _, path) = search(ctx, Objective::Tgt, &cfg, &hz, None, Some(team))?;
+    let (plan, _, path) = search(ctx, Objective::Tgt, &cfg, &hz, None, Some(team), None)?;
     Ok((plan, path))
+}
+
+/// The truth that the clairvoyant reference ([`plan_horizon_clairvoyant`]) plans with; a part
+/// left `None` is the belief's (the reference with the channel's truth only, or the target's).
+#[derive(Debug, Clone, Copy)]
+pub struct Clairvoyance<'a> {
+    /// Per cell of [`PlanContext::cells`] (row-major, `n_cells` entries): whether the true SNR
+    /// there is >= T. In the environments a packet sent from a position is received iff the true
+    /// SNR of its truth cell is >= T (Eq. 14, deterministic given the truth), so this is the
+    /// true P(connected), 0 or 1. `None`: the belief's Q((T - mean) / sd).
+    pub connected: Option<&'a [bool]>,
+    /// The target's true positions x(t+1), ..., x(t+H) [m], replacing x^(t+h|t) = A^(h-1)
+    /// x^(t+1|t). `None`: the prediction.
+    pub targets: Option<&'a [Point]>,
+}
+
+/// The clairvoyant reference: the beam search of [`plan_horizon`] (the same code, moves, beam
+/// and tie-breaking) with P(connected) at each cell from the truth ([`Clairvoyance::connected`])
+/// instead of the belief's Q((T - mean) / sd), and the target's true path
+/// ([`Clairvoyance::targets`]) instead of its prediction. An analysis tool, not a policy: it
+/// reads the truth.
+///
+/// - J_chnl along a path is unchanged: kriging variances do not depend on the values measured,
+///   so the truth adds nothing to it (with `Chnl` this is [`plan_horizon`] bit for bit; with
+///   `Tot` only its J_tgt term changes).
+/// - Not a bound: the search stays a heuristic, and with the truth's 0/1 P(connected) every
+///   path through disconnected cells has J_tgt = 0, so far from a connected cell the children
+///   tie at 0 and the beam keeps the first ones in expansion order (a blind beam); the belief's
+///   P is never exactly 0 in an unmeasured cell, which guides it.
+/// - Needs `ctx.cells` (the truth's grid) with `connected`, `targets.len() == horizon`.
+/// - With the truth equal to the belief (every P(connected) 0 or 1 and the prediction the
+///   true path) it is [`plan_horizon`] bit for bit for `horizon >= 2`; `horizon = 1` is the
+///   search's candidate scan (without [`plan`]'s refinement).
+pub fn plan_horizon_clairvoyant(
+    ctx: &PlanContext<'_>,
+    objective: Objective,
+    cfg: &PlannerConfig,
+    hz: &HorizonConfig,
+    truth: &Clairvoyance<'_>,
+) -> Result<Plan> {
+    let cfg = cfg.validated()?;
+    let hz = hz.validated()?;
+    if let Some(connected) = truth.connected {
+        let Some(cells) = ctx.cells else {
+            return Err(CoreError::invalid("cells", "the clairvoyant planner needs the truth's cells"));
+        };
+        if connected.len() != cells.n_cells() {
+            return Err(CoreError::invalid(
+                "connected",
+                format!("must have one entry per truth cell ({}), got {}", cells.n_cells(), connected.len()),
+            ));
+        }
+    }
+    if let Some(targets) = truth.targets {
+        if targets.len() != hz.horizon {
+            return Err(CoreError::invalid(
+                "targets",
+                format!("must have horizon = {} positions, got {}", hz.horizon, targets.len()),
+            ));
+        }
+        for x in targets {
+            check_all_finite("targets", x)?;
+        }
+    }
+    Ok(search(ctx, objective, &cfg, &hz, None, None, Some(truth))?.0)
 }
 
 /// The final paths and the index of the chosen one.
@@ -320,7 +410,8 @@ type Leaves = (Vec<Leaf>, usize);
 
 /// The beam search of [`plan_horizon`] (validated `cfg`, `hz`), with the final paths' leaves
 /// when `leaf` is given; with `team` (then `leaf` is `None`) the step value is
-/// [`plan_horizon_trace_p`]'s and the chosen path is returned (otherwise an empty path).
+/// [`plan_horizon_trace_p`]'s and the chosen path is returned (otherwise an empty path); with
+/// `truth` P(connected) and the target's path are the truth's ([`plan_horizon_clairvoyant`]).
 fn search(
     ctx: &PlanContext<'_>,
     objective: Objective,
@@ -328,6 +419,7 @@ fn search(
     hz: &HorizonConfig,
     leaf: Option<&LeafContext<'_>>,
     team: Option<&TeamTrace<'_>>,
+    truth: Option<&Clairvoyance<'_>>,
 ) -> Result<(Plan, Option<Leaves>, TeamPath)> {
     let (cfg, hz) = (*cfg, *hz);
     if objective == Objective::ChnlOptimal {
@@ -346,6 +438,9 @@ fn search(
     for h in 1..hz.horizon {
         let x = targets[h - 1];
         targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
+    }
+    if let Some(xs) = truth.and_then(|t| t.targets) {
+        targets.copy_from_slice(xs);
     }
     let first_controls = candidate_controls(&cfg);
     let mut later_controls = vec![[0.0, 0.0]];
@@ -403,7 +498,7 @@ fn search(
             )));
         }
         if fetch {
-            table.fetch(&ev, predictor)?;
+            table.fetch(&ev, predictor, truth)?;
         }
         solved.clear();
         if let Some(tm) = team {
@@ -560,8 +655,9 @@ mod reference;
 mod tests {
     use super::super::fixtures::{COARSE, brute, ctx, predictor, ws};
     use super::*;
+    use crate::geometry::dist;
     use crate::planning::max_info_trace;
-    use crate::prediction::{ChannelPredictor, PredictorConfig};
+    use crate::prediction::{ChannelPredictor, PredictorConfig, probability_above};
     use crate::tracking::{Mat2, SensingModel};
     use approx::assert_relative_eq;
 
@@ -773,6 +869,120 @@ mod tests {
         assert_eq!(plan.candidate, i);
         assert_relative_eq!(plan.value, best, max_relative = 1e-12);
         assert_eq!(path.len(), 1);
+    }
+
+    #[test]
+    fn the_clairvoyant_search_given_the_belief_as_truth_is_the_search_bit_for_bit() {
+        // A fully known channel (every 5 m cell measured at its centre, no nugget: every
+        // P(connected) of the belief is exactly 0 or 1) and the true target path equal to the
+        // prediction A^h x^(t+1|t): the clairvoyant search is plan_horizon bit for bit.
+        let ws = ws();
+        let cells = Workspace::new((0.0, 50.0), (0.0, 50.0), 5.0, &[]).unwrap();
+        let centres = cells.grid_points();
+        let y: Vec<f64> = centres
+            .iter()
+            .enumerate()
+            .map(|(i, q)| -30.0 * dist(*q, [30.0, 30.0]).log10() - 14.0 + (i as f64 * 0.7).sin())
+            .collect();
+        let mut p = ChannelPredictor::new(PredictorConfig {
+            base_station: [30.0, 30.0],
+            theta: None,
+            alpha_db2: Some(4.0),
+            beta_m: Some(10.0),
+            noise_var_db2: 0.0,
+        })
+        .unwrap();
+        p.fit(&centres, &y).unwrap();
+        let s = SensingModel::DEFAULT;
+        let a: Mat2 = [[0.9, -0.2], [0.25, 0.95]];
+        let x1 = [27.0, 25.0];
+        let mut connected = Vec::new();
+        for q in &centres {
+            let (mean, var) = p.predict(*q).unwrap();
+            let pc = probability_above(mean, var, -55.0);
+            assert!(pc == 0.0 || pc == 1.0, "{q:?}: {pc}");
+            connected.push(pc == 1.0);
+        }
+        assert!(connected.iter().any(|c| *c) && !connected.iter().all(|c| *c));
+        let (mut compared, mut differs) = (0, 0);
+        for robot in [[24.0, 22.0], [9.5, 12.0], [31.5, 31.0], [40.0, 44.0]] {
+            let mut c = ctx(&ws, &p, &s, robot, Some(x1));
+            c.cells = Some(&cells);
+            c.target_a = Some(a);
+            for obj in [Objective::Tgt, Objective::Tot { gamma: 0.4 }, Objective::Chnl, Objective::Unaware] {
+                for (h, b) in [(2, 4), (6, 16), (12, 16), (5, 64)] {
+                    let hz = HorizonConfig { horizon: h, beam_width: b };
+                    let mut targets = vec![x1];
+                    for _ in 1..h {
+                        let x = *targets.last().unwrap();
+                        targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
+                    }
+                    let truth = Clairvoyance { connected: Some(&connected), targets: Some(&targets) };
+                    let plain = plan_horizon(&c, obj, &COARSE, &hz).unwrap();
+                    let clair = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &truth).unwrap();
+                    assert_eq!(
+                        (clair.u, clair.candidate, clair.evaluations),
+                        (plain.u, plain.candidate, plain.evaluations)
+                    );
+                    assert_eq!(clair.value.to_bits(), plain.value.to_bits(), "{obj:?} {hz:?}");
+                    // Another truth moves the tracking objectives (not J_chnl: its variances
+                    // do not depend on the values).
+                    let flipped: Vec<bool> = connected.iter().map(|c| !c).collect();
+                    let other = Clairvoyance { connected: Some(&flipped), targets: Some(&targets) };
+                    let moved = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &other).unwrap();
+                    if obj == Objective::Chnl || obj == Objective::Unaware {
+                        assert_eq!(moved.value.to_bits(), plain.value.to_bits());
+                    } else if moved.value.to_bits() != plain.value.to_bits() {
+                        differs += 1;
+                    }
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 64);
+        assert!(differs >= 30, "{differs}");
+        // No truth at all, or the true path equal to the prediction alone, is the search itself
+        // for a belief whose P(connected) is not 0/1.
+        let soft = predictor(false, 40);
+        for robot in [[24.0, 22.0], [9.5, 12.0]] {
+            let mut c = ctx(&ws, &soft, &s, robot, Some(x1));
+            c.cells = Some(&cells);
+            c.target_a = Some(a);
+            for obj in [Objective::Tgt, Objective::Tot { gamma: 0.4 }] {
+                let hz = HorizonConfig { horizon: 6, beam_width: 16 };
+                let mut targets = vec![x1];
+                for _ in 1..6 {
+                    let x = *targets.last().unwrap();
+                    targets.push([a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]);
+                }
+                let plain = plan_horizon(&c, obj, &COARSE, &hz).unwrap();
+                for truth in [
+                    Clairvoyance { connected: None, targets: None },
+                    Clairvoyance { connected: None, targets: Some(&targets) },
+                ] {
+                    let got = plan_horizon_clairvoyant(&c, obj, &COARSE, &hz, &truth).unwrap();
+                    assert_eq!((got.u, got.value.to_bits()), (plain.u, plain.value.to_bits()));
+                }
+            }
+        }
+        // Bad input names its parameter.
+        let c = ctx(&ws, &p, &s, [24.0, 22.0], Some(x1));
+        let hz = HorizonConfig { horizon: 2, beam_width: 4 };
+        let two = [x1, x1];
+        let truth = Clairvoyance { connected: Some(&connected), targets: Some(&two) };
+        let e = plan_horizon_clairvoyant(&c, Objective::Tgt, &COARSE, &hz, &truth).unwrap_err();
+        assert!(matches!(&e, CoreError::InvalidParameter { name, .. } if name == "cells"), "{e}");
+        let mut c = c;
+        c.cells = Some(&cells);
+        for (conn, targets, name) in [
+            (&connected[1..], &two[..], "connected"),
+            (&connected[..], &two[..1], "targets"),
+            (&connected[..], &[x1, [f64::NAN, 0.0]][..], "targets"),
+        ] {
+            let truth = Clairvoyance { connected: Some(conn), targets: Some(targets) };
+            let e = plan_horizon_clairvoyant(&c, Objective::Tgt, &COARSE, &hz, &truth).unwrap_err();
+            assert!(matches!(&e, CoreError::InvalidParameter { name: n, .. } if n == name), "{e}");
+        }
     }
 
     #[test]
