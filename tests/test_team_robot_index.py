@@ -12,30 +12,9 @@ from commaware.team import TeamEnv, learning, tracking
 from commaware.team.vector import TeamVectorEnv
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-# 20 m x 20 m, T = -40 dB (tests/test_team_batch.py's): packets drop, so the observations vary between robots.
-SMALL = {
-    "map_shape": 8,
-    "x": (0.0, 20.0),
-    "y": (0.0, 20.0),
-    "base_station": (14.1, 14.1),
-    "prior_fraction": 0.02,
-    "threshold_db": -40.0,
-    "robot_starts": None,
-}
+from tests.test_team_batch import SMALL, _equal
 
-
-def _equal(a, b) -> bool:
-    """Deep equality of nested dicts/lists of arrays and scalars (NaN == NaN, dtype and shape included)."""
-    if isinstance(a, dict):
-        return isinstance(b, dict) and a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)):
-        same_len = isinstance(b, (list, tuple)) and len(a) == len(b)
-        return same_len and all(_equal(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, np.ndarray):
-        return isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
-    if isinstance(a, float) and np.isnan(a):
-        return isinstance(b, float) and np.isnan(b)
-    return type(a) is type(b) and a == b
+# SMALL: 20 m x 20 m, T = -40 dB: packets drop, so the observations vary between robots.
 
 
 def _without_index(obs):
