@@ -491,7 +491,7 @@ class PlannerPolicy(Policy):
         return action, state
 
 
-class ClairvoyantPolicy(Policy):
+class ClairvoyantPolicy(PlannerPolicy):
     """The clairvoyant reference (``Sim.clairvoyant_action``): the ``nonmyopic`` beam search given the truth.
 
     An analysis tool, not a policy to compare agents with: it reads the true channel (P(connected) =
@@ -504,34 +504,19 @@ class ClairvoyantPolicy(Policy):
 
     Args:
         env: a single (wrapped) commaware env.
-        objective: one of ``OBJECTIVES``; ``None``: the env's task objective (as ``nonmyopic``).
+        objective: one of ``OBJECTIVES``.
         gamma: the weight of J_chnl for ``"tot"``; ``None`` uses the scenario's schedule.
-        horizon: the search's H.
-        beam_width: the search's B.
-        channel: plan with the true P(connected) (else the belief's).
-        target: plan with the target's true path (else the prediction); each truth alone separates what the
-            channel's truth and the target's are worth.
+        **options: passed on to ``clairvoyant_action``: ``horizon``, ``beam_width`` (the search's H and B),
+            ``channel`` (plan with the true P(connected), else the belief's), ``target`` (plan with the target's
+            true path, else the prediction); each truth alone separates what the channel's truth and the
+            target's are worth.
     """
 
-    def __init__(
-        self,
-        env: Any,
-        objective: str | None,
-        gamma: float | None,
-        horizon: int,
-        beam_width: int,
-        channel: bool = True,
-        target: bool = True,
-    ):
+    def __init__(self, env: Any, objective: str, gamma: float | None = None, **options: Any):
         native, vector = _bind(env)
         if vector or not hasattr(native, "clairvoyant_action"):
             raise ValueError("invalid env of policy 'clairvoyant': a single commaware env (not a vector env)")
-        self._env = native
-        self.objective = objective or _TASK_OBJECTIVE[native.scenario.to_dict()["task"]]
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"invalid objective {self.objective!r}; valid: {', '.join(OBJECTIVES)}")
-        self.gamma = gamma
-        self.options = {"horizon": horizon, "beam_width": beam_width, "channel": channel, "target": target}
+        super().__init__(env, objective, gamma, **options)
 
     def predict(
         self,
@@ -771,29 +756,21 @@ def make_policy(spec: str | Mapping[str, Any] | PolicySpec, env: Any) -> Policy:
     policy: Policy
     if parsed.name in _GREEDY:
         policy = PlannerPolicy(env, _GREEDY[parsed.name], options.get("gamma"))
-    elif parsed.name == "nonmyopic":
+    elif parsed.name in ("nonmyopic", "clairvoyant"):
         native, _ = _bind(env)
         task = native.scenario.to_dict()["task"]
         objective = options.get("objective") or _TASK_OBJECTIVE[task]
-        value = options.get("value")
-        policy = PlannerPolicy(
-            env,
-            objective,
-            options.get("gamma"),
-            horizon=options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
-            beam_width=options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
-            **({} if value is None else {"value": load_value(value)}),
-        )
-    elif parsed.name == "clairvoyant":
-        policy = ClairvoyantPolicy(
-            env,
-            options.get("objective"),
-            options.get("gamma"),
-            horizon=options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
-            beam_width=options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
-            channel=options.get("channel", True),
-            target=options.get("target", True),
-        )
+        search = {
+            "horizon": options.get("horizon", NONMYOPIC_DEFAULTS["horizon"]),
+            "beam_width": options.get("beam_width", NONMYOPIC_DEFAULTS["beam_width"]),
+        }
+        if parsed.name == "clairvoyant":
+            truth = {"channel": options.get("channel", True), "target": options.get("target", True)}
+            policy = ClairvoyantPolicy(env, objective, options.get("gamma"), **search, **truth)
+        else:
+            value = options.get("value")
+            extra = {} if value is None else {"value": load_value(value)}
+            policy = PlannerPolicy(env, objective, options.get("gamma"), **search, **extra)
     elif parsed.name == "random":
         policy = RandomPolicy(env)
     elif parsed.name == "agent":
