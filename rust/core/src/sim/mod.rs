@@ -840,17 +840,28 @@ impl Sim {
             (_, g) => g,
         };
         let objective = Objective::from_name(objective, gamma)?;
-        let ctx = PlanContext {
+        Ok((self.belief_context(&ep.predictor, ep.robot, ep.kf.predict().0), objective))
+    }
+
+    /// The planners' context of a robot at `robot` [m] with the belief `predictor` (read at
+    /// truth-cell centres) and the target prediction x^(t+1|t) `target_pred` [m], predicted on
+    /// by the scenario's A: this sim's and every team robot's ([`crate::team`]).
+    pub(crate) fn belief_context<'a>(
+        &'a self,
+        predictor: &'a ChannelPredictor,
+        robot: Point,
+        target_pred: Point,
+    ) -> PlanContext<'a> {
+        PlanContext {
             workspace: &self.truth_ws,
-            predictor: &ep.predictor,
-            robot: ep.robot,
-            target_pred: Some(ep.kf.predict().0),
+            predictor,
+            robot,
+            target_pred: Some(target_pred),
             sensing: &self.sensing,
             threshold_db: self.scenario.threshold_db,
             cells: Some(&self.truth_ws),
             target_a: Some(self.scenario.target_matrices().0),
-        };
-        Ok((ctx, objective))
+        }
     }
 
     /// [`Sim::planner_action_horizon`] with the final paths' leaves

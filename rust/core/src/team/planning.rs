@@ -37,8 +37,7 @@ use crate::error::{CoreError, Result};
 use crate::geometry::{Point, dist};
 use crate::planning::value::{add_scaled, trace_inv2};
 use crate::planning::{
-    self, HorizonConfig, Objective, PlanContext, TeamPath, TeamTrace, greedy_batch, max_info_trace,
-    plan_horizon_trace_p,
+    self, HorizonConfig, Objective, TeamPath, TeamTrace, greedy_batch, max_info_trace, plan_horizon_trace_p,
 };
 use crate::prediction::{ChannelPredictor, probability_above};
 use crate::sim::{Action, action_for_control};
@@ -103,7 +102,7 @@ impl Team {
         }
         let x_pred = ep.kf.predict().0;
         let j_pred = ep.kf.predicted_information();
-        let (target_a, process_cov, _) = s.target_matrices();
+        let (_, process_cov, _) = s.target_matrices();
         let tr_max = max_info_trace(&sim.sensing);
         let bs = s.base_station;
         let admissible = |q: Point| sim.truth_ws.is_free(q) && dist(q, bs) >= MIN_BS_DISTANCE_M;
@@ -121,16 +120,7 @@ impl Team {
                 let (mean, var) = pred.predict_many(&cs)?;
                 Ok(mean.iter().zip(&var).map(|(m, v)| probability_above(*m, *v, s.threshold_db)).collect())
             };
-            let ctx = PlanContext {
-                workspace: &sim.truth_ws,
-                predictor: belief,
-                robot,
-                target_pred: Some(x_pred),
-                sensing: &sim.sensing,
-                threshold_db: s.threshold_db,
-                cells: Some(&sim.truth_ws),
-                target_a: Some(target_a),
-            };
+            let ctx = sim.belief_context(belief, robot, x_pred);
             let u = if trace_p && hz.horizon > 1 {
                 let others = if planner == TeamPlanner::Sequential { &paths[..] } else { &[] };
                 let team = TeamTrace { predicted_info: j_pred, process_cov, others };
@@ -223,17 +213,8 @@ mod tests {
                 // Robot 1 by hand: robot 0's path, then robot 1's search given it.
                 let ep = team.ep.as_ref().unwrap();
                 let sim = &team.sim;
-                let (a, theta, _) = sim.scenario.target_matrices();
-                let ctx = |i: usize| PlanContext {
-                    workspace: &sim.truth_ws,
-                    predictor: ep.belief(i).0,
-                    robot: ep.robots[i].pos,
-                    target_pred: Some(ep.kf.predict().0),
-                    sensing: &sim.sensing,
-                    threshold_db: sim.scenario.threshold_db,
-                    cells: Some(&sim.truth_ws),
-                    target_a: Some(a),
-                };
+                let (_, theta, _) = sim.scenario.target_matrices();
+                let ctx = |i: usize| sim.belief_context(ep.belief(i).0, ep.robots[i].pos, ep.kf.predict().0);
                 let j = ep.kf.predicted_information();
                 let alone = TeamTrace { predicted_info: j, process_cov: theta, others: &[] };
                 let (_, path0) = plan_horizon_trace_p(&ctx(0), &sim.planner, &hz, &alone).unwrap();
