@@ -47,7 +47,18 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from commaware import _core
 from commaware.envs import RENDER_FPS, action_space
 
-__all__ = ["INDEX_KEY", "TASKS", "TeamEnv", "check_robot_index", "env", "index_entries", "index_space", "parallel_env"]
+__all__ = [
+    "INDEX_KEY",
+    "TASKS",
+    "TeamEnv",
+    "check_robot_index",
+    "env",
+    "index_entries",
+    "index_space",
+    "observation_space",
+    "parallel_env",
+    "team_arguments",
+]
 
 #: task -> default preset.
 TASKS = {"target_tracking": "team_tracking", "channel_learning": "team_learning", "comm_aware": "team_tracking"}
@@ -73,6 +84,31 @@ def check_robot_index(robot_index: Any) -> bool:
     return bool(robot_index)
 
 
+def team_arguments(task: str, scenario: str | None, max_cycles: int | None, overrides: dict[str, Any]) -> str:
+    """Checks the keywords shared by :class:`TeamEnv` and :class:`commaware.team.vector.TeamVectorEnv` and returns
+    the preset to build (``scenario``, else the task's default); ``max_cycles`` goes into ``overrides`` as
+    ``max_episode_steps``. ``ValueError`` naming the keyword."""
+    if task not in TASKS:
+        raise ValueError(f"invalid task: {task!r}, expected one of {sorted(TASKS)}")
+    if "task" in overrides:
+        raise ValueError("invalid task: a keyword of the environment, not an override")
+    if max_cycles is not None:
+        if "max_episode_steps" in overrides:
+            raise ValueError("invalid max_cycles: give max_cycles or max_episode_steps, not both")
+        overrides["max_episode_steps"] = max_cycles
+    return TASKS[task] if scenario is None else scenario
+
+
+def observation_space(bounds: dict[str, Any], n_robots: int, robot_index: bool) -> spaces.Dict:
+    """One robot's observation space from the team's ``observation_bounds()``, with ``index`` (``robot_index``)."""
+    boxes: dict[str, spaces.Space[Any]] = {
+        k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()
+    }
+    if robot_index:
+        boxes[INDEX_KEY] = index_space(n_robots)
+    return spaces.Dict(boxes)
+
+
 class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
     """A team of robots (module docs); ``TeamEnv(task, preset, max_cycles, render_mode, robot_index, **overrides)``,
     the overrides the keys of ``Scenario`` plus ``n_robots`` and ``robot_starts``; ``robot_index=True`` adds the
@@ -96,38 +132,25 @@ class TeamEnv(ParallelEnv[str, dict[str, np.ndarray], Any], EzPickle):
     ):
         EzPickle.__init__(self, task, scenario, max_cycles, render_mode, robot_index, **overrides)  # by its arguments
         self.robot_index = check_robot_index(robot_index)
-        if task not in TASKS:
-            raise ValueError(f"invalid task: {task!r}, expected one of {sorted(TASKS)}")
-        if "task" in overrides:
-            raise ValueError("invalid task: a keyword of the environment, not an override")
+        preset = team_arguments(task, scenario, max_cycles, overrides)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"invalid render_mode: {render_mode!r}, expected one of {self.metadata['render_modes']}")
-        if max_cycles is not None:
-            if "max_episode_steps" in overrides:
-                raise ValueError("invalid max_cycles: give max_cycles or max_episode_steps, not both")
-            overrides["max_episode_steps"] = max_cycles
         self.render_mode = render_mode
         self._renderer: Any = None
-        self._team = _core.Team(TASKS[task] if scenario is None else scenario, task=task, **overrides)
+        self._team = _core.Team(preset, task=task, **overrides)
         self.task = task
         self.max_cycles = int(self._team.to_dict()["max_episode_steps"])
         self.possible_agents = [f"robot_{i}" for i in range(self._team.n_robots)]
         self.agents: list[str] = []
         bounds = self._team.observation_bounds()
         single = action_space(self._team.scenario)
-        self._obs_spaces = {a: self._observation_space(bounds) for a in self.possible_agents}
+        self._obs_spaces = {
+            a: observation_space(bounds, self._team.n_robots, self.robot_index) for a in self.possible_agents
+        }
         self._index = index_entries(self._team.n_robots)
         self._act_spaces = {a: action_space(self._team.scenario) for a in self.possible_agents}
         self._discrete = isinstance(single, spaces.Discrete)
         self._np_random: np.random.Generator | None = None
-
-    def _observation_space(self, bounds: dict[str, Any]) -> spaces.Dict:
-        boxes: dict[str, spaces.Space[Any]] = {
-            k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()
-        }
-        if self.robot_index:
-            boxes[INDEX_KEY] = index_space(self._team.n_robots)
-        return spaces.Dict(boxes)
 
     def observation_space(self, agent: str) -> spaces.Space[Any]:
         return self._obs_spaces[agent]

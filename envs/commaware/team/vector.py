@@ -30,14 +30,13 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from commaware import _core
 from commaware.envs import RENDER_FPS, action_space
-from commaware.team import INDEX_KEY, TASKS, check_robot_index, index_entries, index_space
+from commaware.team import INDEX_KEY, check_robot_index, index_entries, observation_space, team_arguments
 
 __all__ = ["TeamVectorEnv"]
 
@@ -76,10 +75,6 @@ class TeamVectorEnv(VectorEnv):
         """
         if isinstance(num_teams, bool) or not isinstance(num_teams, (int, np.integer)) or num_teams < 1:
             raise ValueError(f"invalid num_teams: a positive integer, got {num_teams!r}")
-        if task not in TASKS:
-            raise ValueError(f"invalid task: {task!r}, expected one of {sorted(TASKS)}")
-        if "task" in overrides:
-            raise ValueError("invalid task: a keyword of the environment, not an override")
         self._config: dict[str, Any] = {
             "num_teams": num_teams,
             "task": task,
@@ -89,24 +84,16 @@ class TeamVectorEnv(VectorEnv):
             "robot_index": robot_index,
             **overrides,
         }
+        preset = team_arguments(task, scenario, max_cycles, overrides)
         self.robot_index = check_robot_index(robot_index)
-        if max_cycles is not None:
-            if "max_episode_steps" in overrides:
-                raise ValueError("invalid max_cycles: give max_cycles or max_episode_steps, not both")
-            overrides["max_episode_steps"] = max_cycles
-        preset = TASKS[task] if scenario is None else scenario
         self._batch = _core.BatchTeam(int(num_teams), preset, num_threads, task=task, **overrides)
         self.num_teams = int(num_teams)
         self.n_robots = self._batch.n_robots
         self.num_envs = self.num_teams * self.n_robots
         self.render_mode = None
-        bounds = self._batch.observation_bounds()
-        boxes: dict[str, spaces.Space[Any]] = {
-            k: spaces.Box(low=lo, high=hi, dtype=np.float32) for k, (lo, hi) in bounds.items()
-        }
-        if self.robot_index:
-            boxes[INDEX_KEY] = index_space(self.n_robots)
-        self.single_observation_space = spaces.Dict(boxes)
+        self.single_observation_space = observation_space(
+            self._batch.observation_bounds(), self.n_robots, self.robot_index
+        )
         self._index = np.tile(index_entries(self.n_robots), (self.num_teams, 1))  # row k N + i: robot i's one-hot
         self.single_action_space = action_space(self._batch.scenario)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
