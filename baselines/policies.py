@@ -77,6 +77,7 @@ __all__ = [
     "checkpoint_policy_module",
     "committed_agent",
     "make_policy",
+    "parse_options",
     "parse_policy",
     "parse_value",
     "require_sb3",
@@ -190,6 +191,18 @@ def _sb3_algos() -> tuple[str, ...]:
     return _SB3_ALGOS + _SB3_CONTRIB_ALGOS
 
 
+def parse_options(policy: str, text: str) -> dict[str, Any]:
+    """The ``key=value,key=value`` options of a policy spec (``horizon=8,beam_width=16``), each value through
+    :func:`parse_value`; ``ValueError`` naming a malformed item and ``policy``."""
+    options: dict[str, Any] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise ValueError(f"invalid option {item!r} of policy {policy!r}: expected key=value")
+        options[key.strip()] = parse_value(value)
+    return options
+
+
 def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
     """Parses and validates a policy spec (no env needed; a missing checkpoint is found here).
 
@@ -212,12 +225,7 @@ def parse_policy(spec: str | Mapping[str, Any] | PolicySpec) -> PolicySpec:
             algo, sep, path = rest.partition(":")
             options = {"algo": algo.lower(), "path": path} if sep and algo.lower() in _sb3_algos() else {"path": rest}
         else:
-            options = {}
-            for item in filter(None, (s.strip() for s in rest.split(","))) if rest else ():
-                key, eq, value = item.partition("=")
-                if not eq:
-                    raise ValueError(f"invalid option {item!r} of policy {name!r}: expected key=value")
-                options[key.strip()] = parse_value(value)
+            options = parse_options(name, rest)
         label = text
     else:
         raise ValueError(f"invalid policy spec: expected a string or a mapping, got {type(spec).__name__}")

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from baselines.evaluate import Evaluation, _versions, summarize, write_record, write_results
-from baselines.policies import parse_value, split_policy_list
+from baselines.policies import parse_options, split_policy_list
 from baselines.runner import EpisodeRecord, _world
 from baselines.seeds import get_split
 from baselines.stats import BOOTSTRAP_SEED, N_RESAMPLES
@@ -88,20 +88,16 @@ class _Planner:
 
 def _planner_options(spec: str, text: str) -> dict[str, Any]:
     """The ``key=value`` options of a planner spec (``horizon=8,beam_width=16``); ``ValueError`` naming a bad one."""
-    options: dict[str, Any] = {}
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        key, eq, value = item.partition("=")
-        key = key.strip()
-        if not eq or key not in PLANNER_OPTIONS:
-            raise ValueError(f"invalid option {item!r} of policy {spec!r}: key=value with key in {PLANNER_OPTIONS}")
-        v = parse_value(value)
+    options = parse_options(spec, text)
+    for key, v in options.items():
+        if key not in PLANNER_OPTIONS:
+            raise ValueError(f"invalid option {key!r} of policy {spec!r}: key=value with key in {PLANNER_OPTIONS}")
         if key == "gamma":
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ValueError(f"invalid gamma of policy {spec!r}: a number, got {value!r}")
-            v = float(v)
+                raise ValueError(f"invalid gamma of policy {spec!r}: a number, got {v!r}")
+            options[key] = float(v)
         elif isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"invalid {key} of policy {spec!r}: a positive integer, got {value!r}")
-        options[key] = v
+            raise ValueError(f"invalid {key} of policy {spec!r}: a positive integer, got {v!r}")
     return options
 
 
