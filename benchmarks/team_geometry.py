@@ -22,7 +22,7 @@ def geometry(spec: str, seeds: list[int], preset: str = "team_tracking") -> dict
     """The means above of two-robot ``spec`` (a ``baselines.team`` policy) on ``seeds``."""
     from commaware.team import TeamEnv
 
-    from baselines.team import make_team_policy
+    from baselines.team import make_team_policy, run_episode
 
     env = TeamEnv(task="target_tracking", scenario=preset)
     if env.team.n_robots != 2:
@@ -30,15 +30,9 @@ def geometry(spec: str, seeds: list[int], preset: str = "team_tracking") -> dict
     policy = make_team_policy(spec, preset)
     rows: dict[str, list[float]] = {k: [] for k in ("dist", "dev", "apart", "angle", "trace_p", "trace_p_steady")}
     for s in seeds:
-        obs, _ = env.reset(seed=int(s))
-        policy.reset(int(s))
-        targets, trace_p = [env.team.target()[:2]], []
-        while env.agents:
-            obs, _, _, _, infos = env.step(policy.actions(env, obs))
-            targets.append(env.team.target()[:2])
-            trace_p.append(infos[env.possible_agents[0]]["team"]["trace_p"])
-        tg = np.asarray(targets)[STEADY + 1 :]
-        robots = np.stack([env.team.trajectory(i) for i in range(2)])[:, STEADY + 1 :]  # (2, T, 2)
+        rec = run_episode(env, policy, int(s), spec, preset)
+        tg, trace_p = rec.target[STEADY + 1 :], rec.trace_p
+        robots = rec.robots[:, STEADY + 1 :]  # (2, T, 2)
         v = robots - tg[None]
         d = np.linalg.norm(v, axis=2)
         cos = np.sum(v[0] * v[1], axis=1) / np.maximum(d[0] * d[1], 1e-12)
