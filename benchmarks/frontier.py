@@ -224,7 +224,7 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
                 "J_tgt = 0 on every path: a blind beam, `planning::plan_horizon_clairvoyant`; "
                 "benchmarks/clairvoyant.md splits it into the channel's truth and the target's).\n"
             ]
-            if any(r.get("kind") == "clairvoyant" for r in rows)
+            if any(r["kind"] == "clairvoyant" for r in rows)
             else []
         ),
         f"Reproduce: `{command}`\n",
@@ -239,9 +239,9 @@ def table(rows: Sequence[dict[str, Any]], command: str) -> str:
             "|---:|---:|---:|---|---|---:|---:|---:|",
         ]
         mine = [r for r in rows if r["case"] == case]
-        for r in sorted(mine, key=lambda r: (r.get("kind", "nonmyopic") != "nonmyopic", r["H"], r["B"])):
+        for r in sorted(mine, key=lambda r: (r["kind"] != "nonmyopic", r["H"], r["B"])):
             e = r["estimate"]
-            clair = r.get("kind", "nonmyopic") == "clairvoyant"
+            clair = r["kind"] == "clairvoyant"
             if r["diff"] is None:
                 vs = "reference" if (r["H"], r["B"]) == REFERENCE and not clair else ""
             else:
@@ -263,9 +263,9 @@ def plot(rows: Sequence[dict[str, Any]], out_dir: Path) -> None:
         env_id, preset, _, label, _ = CASES[case]
         fig = figure(5.0, 3.4)
         ax = fig.add_subplot()
-        mine = [r for r in rows if r["case"] == case and r.get("kind", "nonmyopic") == "nonmyopic"]
+        mine = [r for r in rows if r["case"] == case and r["kind"] == "nonmyopic"]
         for r in rows:
-            if r["case"] == case and r.get("kind") == "clairvoyant":
+            if r["case"] == case and r["kind"] == "clairvoyant":
                 ax.axhline(
                     r["estimate"].mean,
                     color="0.4",
